@@ -1,0 +1,1 @@
+"""lct-opt: optimal control and tuning for the LCT azimuth pointing loop."""
