@@ -148,7 +148,9 @@ class PlantModel:
             if s.imag < -1e-9:
                 continue
             mag = abs(s)
-            out.append(Mode(mag / (2 * math.pi), (-s.real / mag) if mag > 1e-9 else 1.0, complex(s)))
+            out.append(
+                Mode(mag / (2 * math.pi), (-s.real / mag) if mag > 1e-9 else 1.0, complex(s))
+            )
         return sorted(out, key=lambda m: m.freq_hz)
 
     def slew_limit_rad_s(self) -> float:
@@ -243,9 +245,7 @@ def build_plant(params: PlantParams) -> PlantModel:
     return PlantModel(params, *conv)
 
 
-def symbolic_plant(
-    params: PlantParams, symbols: tuple[str, ...] = ()
-) -> tuple[ca.SX, tuple]:
+def symbolic_plant(params: PlantParams, symbols: tuple[str, ...] = ()) -> tuple[ca.SX, tuple]:
     """CasADi dynamics with chosen parameters left symbolic.
 
     Parameters
@@ -274,6 +274,7 @@ def symbolic_plant(
     x = ca.SX.sym("x", 7)
     u = ca.SX.sym("u_c")
     d = ca.SX.sym("T_d")
-    f = ca.Function("lct_plant", [x, u, d, p_sym], [A @ x + B * u + Bd * d],
-                    ["x", "u_c", "T_d", "p"], ["xdot"])
+    f = ca.Function(
+        "lct_plant", [x, u, d, p_sym], [A @ x + B * u + Bd * d], ["x", "u_c", "T_d", "p"], ["xdot"]
+    )
     return p_sym, (f, A, B, Bd, C)

@@ -228,7 +228,11 @@ def load_model(
 
     cal: Path | None
     if calibration is True:
-        cal = DEFAULT_CALIBRATION_FILE if (path is None and DEFAULT_CALIBRATION_FILE.exists()) else None
+        cal = (
+            DEFAULT_CALIBRATION_FILE
+            if (path is None and DEFAULT_CALIBRATION_FILE.exists())
+            else None
+        )
     elif calibration in (False, None):
         cal = None
     else:

@@ -75,7 +75,9 @@ class Scenario:
         """SHA-256 of the scenario's values (provenance, cache keys)."""
         return hashlib.sha256(json.dumps(asdict(self), sort_keys=True).encode()).hexdigest()
 
-    def with_wind(self, mean_speed: float, gust_amplitude: float, name: str | None = None) -> Scenario:
+    def with_wind(
+        self, mean_speed: float, gust_amplitude: float, name: str | None = None
+    ) -> Scenario:
         """Copy with another wind (sweeps)."""
         from dataclasses import replace
 
@@ -125,11 +127,17 @@ def load_scenario(ref: str | Path) -> Scenario:
     t0 = score.number("window_start", default=10.0, nonneg=True, unit="s")
     t1 = score.number("window_end", default=horizon, positive=True, unit="s")
     if t1 <= t0:
-        raise score.error("window_end", f"{t1} s is not after window_start = {t0} s",
-                          "make window_start < window_end")
+        raise score.error(
+            "window_end",
+            f"{t1} s is not after window_start = {t0} s",
+            "make window_start < window_end",
+        )
     if t1 > horizon + 1e-12:
-        raise score.error("window_end", f"{t1} s is beyond the horizon {horizon} s",
-                          "shorten the window or lengthen simulation.horizon")
+        raise score.error(
+            "window_end",
+            f"{t1} s is beyond the horizon {horizon} s",
+            "shorten the window or lengthen simulation.horizon",
+        )
     score.reject_unknown()
     root.reject_unknown()
     return Scenario(name, vbar, amp, seed, horizon, step, (t0, t1), dt, scaling)

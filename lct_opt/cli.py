@@ -1,0 +1,118 @@
+"""The ``lct-opt`` command line: one small function per subcommand, no numerics inside."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Callable, Sequence
+
+from .errors import LctOptError
+
+Handler = Callable[[argparse.Namespace], int]
+
+
+def _emit(obj: dict | list, as_json: bool, text: str) -> None:
+    print(json.dumps(obj, indent=2, default=float) if as_json else text)
+
+
+def cmd_model(args: argparse.Namespace) -> int:
+    from .model_report import format_model_report, model_report
+    from .params import load_model
+
+    rep = model_report(load_model(args.model))
+    _emit(rep, args.json, format_model_report(rep))
+    return 0
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    from .experiment import setup_controller, simulate
+    from .gains import load_gains
+    from .params import load_model
+    from .plots import plot_error_trace
+    from .scenario import list_scenarios, load_scenario
+
+    model = load_model(args.model)
+    gains = load_gains(args.gains)
+    setup = setup_controller(args.controller, gains, args.hinf)
+    names = list_scenarios() if args.scenario == "all" else [args.scenario]
+    seeds = list(range(args.seed, args.seed + args.runs))
+    out, lines, code = [], [], 0
+    for name in names:
+        sc = load_scenario(name)
+        res = simulate(setup, sc, model, seeds, args.wind_file)
+        summ = res.summary()
+        out.append(summ)
+        if summ["diverged"]:
+            code = 3
+            lines.append(
+                f"{sc.name:8s} {args.controller:12s} DIVERGED at t = "
+                f"{summ['t_diverged']:.3f} s: {summ['diverge_reason']}"
+            )
+        else:
+            verdict = "meets" if summ["rms_arcsec"] < 3.0 else "misses"
+            lines.append(
+                f'{sc.name:8s} {args.controller:12s} RMS {summ["rms_arcsec"]:8.4f}"  '
+                f'mean {summ["mean_arcsec"]:+8.4f}"  max|e| {summ["max_abs_arcsec"]:8.4f}"  '
+                f'({verdict} 3")  [{res.wall_s * 1e3:.1f} ms for {len(seeds)} run(s)]'
+            )
+        if args.plot:
+            path = args.plot if len(names) == 1 else args.plot.replace(".png", f"-{sc.name}.png")
+            plot_error_trace(
+                {args.controller: res},
+                path,
+                title=f"{args.controller} on {sc.name} (seed {args.seed})",
+            )
+            lines.append(f"  plot: {path}")
+    _emit(out[0] if len(out) == 1 else out, args.json, "\n".join(lines))
+    return code
+
+
+def _add_common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--model", default=None, help="model data file (default: shipped model)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(
+        prog="lct-opt",
+        description="Pointing control of the Leighton Chajnantor Telescope: model, "
+        "synthesise, simulate, tune.",
+    )
+    sub = ap.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("model", help="modes, slew limit and DC relations of the plant")
+    _add_common(p)
+    p.set_defaults(func=cmd_model)
+
+    p = sub.add_parser("simulate", help="simulate a controller on a wind scenario")
+    _add_common(p)
+    p.add_argument("--scenario", default="v15-a6", help="scenario name, file, or 'all'")
+    p.add_argument("--controller", default="p", choices=["p", "hinf", "p+lqrdob", "hinf+lqrdob"])
+    p.add_argument("--seed", type=int, default=0, help="first run seed")
+    p.add_argument("--runs", type=int, default=1, help="number of seeds from --seed")
+    p.add_argument(
+        "--gains", default=None, help="gain-set file (default tuning/default_gains.toml)"
+    )
+    p.add_argument("--hinf", default=None, help="saved H-inf controller (JSON)")
+    p.add_argument(
+        "--wind-file",
+        default=None,
+        help="CSV record: t,v (m/s) or t,T_d (N m), replayed instead of a realisation",
+    )
+    p.add_argument("--plot", default=None, help="write the error trace to this PNG")
+    p.set_defaults(func=cmd_simulate)
+    return ap
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args))
+    except LctOptError as exc:
+        print(f"lct-opt: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

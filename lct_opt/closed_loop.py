@@ -1,0 +1,418 @@
+"""Closed-loop assembly: plant + controller blocks as one CasADi step, and its numeric inputs.
+
+Owns the state layout, the input packing and the symbolic step/block/horizon functions.
+Must not compile, run simulations or read files.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from .controllers import csp_block, dob_block, lqr_dob_block, lqr_dob_gains, p_block, ss_block
+from .gains import GainSet
+from .model import RAD2ARCSEC, RAD2DEG, build_plant, zoh
+from .params import ModelData, PlantParams
+
+CONTROLLER_NAMES = ("p", "hinf", "p+lqrdob", "hinf+lqrdob")
+"""The four controllers of the paper's Table 2."""
+
+C_NAMES = (
+    "r",
+    "K_p",
+    "k_b",
+    "k_f",
+    "delta_h",
+    "hysteresis",
+    "smooth_eps",
+    "L1",
+    "L2",
+    "lam",
+    "K_r",
+    "bumpless",
+    "U_COM",
+    "sat_on",
+    "mode_override",
+    "J_A",
+    "D1",
+    "K_RDC",
+    "N",
+)
+"""Entries of the scalar parameter vector ``c`` (units: rad, V/deg, 1, 1, deg, deg, deg,
+N m/rad, N m s/rad, s, V/(N m), flag, V, flag, -1/0/1, kg m^2, N m s/rad, N m/rad, 1)."""
+CI = {n: i for i, n in enumerate(C_NAMES)}
+
+Y_NAMES = ("theta_A", "u_c", "fine", "sat", "d_hat", "T_do", "u_d", "u_b")
+"""Rows of the per-step output: rad, V, weight, flag, N m, N m, V, V."""
+YI = {n: i for i, n in enumerate(Y_NAMES)}
+
+MAT_NAMES = ("Ad", "Bu", "Bw", "AK", "BK", "CK", "DK", "CKpinv", "Agd", "Bgd", "K1")
+
+
+@dataclass(frozen=True)
+class LoopStructure:
+    """What is in the loop; fixes the compiled code (not the numbers).
+
+    Attributes
+    ----------
+    feedback : str
+        ``"p"`` or ``"ss"`` (a discrete state-space controller such as H-inf).
+    nk : int
+        Order of the state-space feedback (1 for a dummy when ``feedback == "p"``).
+    feedforward : bool
+        TD-DOB + LQR-DOB present.
+    csp : bool
+        Switching policy present (P alone has none).
+    """
+
+    feedback: str
+    nk: int
+    feedforward: bool
+    csp: bool
+
+    @property
+    def n_state(self) -> int:
+        """Length of the stacked state [x(7), xK(nk), z, T_do, xg(3), mode]."""
+        return 7 + self.nk + 1 + 1 + 3 + 1
+
+    def active_states(self) -> list[int]:
+        """Indices of the dynamic states this structure uses (the mode flag excluded)."""
+        idx = list(range(7))
+        if self.feedback == "ss":
+            idx += list(range(7, 7 + self.nk))
+        if self.feedforward:
+            idx += list(range(7 + self.nk, 7 + self.nk + 5))
+        return idx
+
+    @property
+    def key(self) -> str:
+        return f"fb{self.feedback}{self.nk}_ff{int(self.feedforward)}_csp{int(self.csp)}"
+
+    @classmethod
+    def for_controller(cls, name: str, nk: int = 1) -> LoopStructure:
+        if name not in CONTROLLER_NAMES:
+            raise ValueError(
+                f"unknown controller {name!r}; use one of {', '.join(CONTROLLER_NAMES)}"
+            )
+        fb = "ss" if name.startswith("hinf") else "p"
+        return cls(fb, nk if fb == "ss" else 1, name.endswith("lqrdob"), name != "p")
+
+
+@dataclass(frozen=True)
+class DiscreteController:
+    """A discrete linear feedback controller, input e in deg, output u in V.
+
+    Attributes
+    ----------
+    A, B, C, D : ndarray
+        (nk, nk), (nk, 1), (1, nk), (1, 1).
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+
+    @property
+    def order(self) -> int:
+        return self.A.shape[0]
+
+    @classmethod
+    def from_continuous(
+        cls, A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, dt: float
+    ) -> DiscreteController:
+        """Zero-order-hold discretisation of a continuous controller at step ``dt`` (s)."""
+        Ad, Bd = zoh(np.atleast_2d(A), np.atleast_2d(B).reshape(-1, 1), dt)
+        return cls(Ad, Bd, np.atleast_2d(C).reshape(1, -1), np.atleast_2d(D).reshape(1, 1))
+
+
+@dataclass(frozen=True)
+class LoopInputs:
+    """Numeric inputs of the compiled loop (everything but the wind and the window).
+
+    Attributes
+    ----------
+    mats : dict
+        The matrices named in :data:`MAT_NAMES`.
+    c : ndarray
+        Scalar parameters named in :data:`C_NAMES`.
+    s0 : ndarray
+        Initial stacked state.
+    """
+
+    mats: dict[str, np.ndarray]
+    c: np.ndarray
+    s0: np.ndarray
+    extras: dict[str, float] = field(default_factory=dict)
+
+    def args(self) -> list[np.ndarray]:
+        return [self.mats[n] for n in MAT_NAMES] + [self.c]
+
+    def with_c(self, **changes: float) -> LoopInputs:
+        c = self.c.copy()
+        for k, v in changes.items():
+            c[CI[k]] = v
+        return LoopInputs(self.mats, c, self.s0, self.extras)
+
+    def with_mats(self, **changes: np.ndarray) -> LoopInputs:
+        mats = dict(self.mats)
+        mats.update(changes)
+        return LoopInputs(mats, self.c, self.s0, self.extras)
+
+
+def loop_inputs(
+    structure: LoopStructure,
+    model: ModelData,
+    gains: GainSet,
+    dt: float,
+    step_deg: float,
+    feedback: DiscreteController | None = None,
+    true_plant: PlantParams | None = None,
+    smooth_eps: float = 0.0,
+) -> LoopInputs:
+    """Numbers for one closed loop.
+
+    Parameters
+    ----------
+    structure : LoopStructure
+    model : ModelData
+        Nominal model: the controllers' constants (DOB, LQR-DOB) come from it.
+    gains : GainSet
+    dt : float
+        Step, s.
+    step_deg : float
+        Reference, deg.
+    feedback : DiscreteController, optional
+        Required when ``structure.feedback == "ss"``.
+    true_plant : PlantParams, optional
+        The simulated plant, when it differs from the nominal one (robustness studies).
+    smooth_eps : float
+        CSP sigmoid width for gradients, deg (0: exact switch).
+    """
+    plant = build_plant(true_plant or model.plant)
+    Ad, Bu, Bw = plant.discretize(dt)
+    nom = model.plant
+    if structure.feedback == "ss":
+        if feedback is None:
+            raise ValueError("this controller needs a state-space feedback (an H-inf controller)")
+        if feedback.order != structure.nk:
+            raise ValueError(f"feedback order {feedback.order} != structure order {structure.nk}")
+        AK, BK, CK, DK = feedback.A, feedback.B, feedback.C, feedback.D
+        CKpinv = np.linalg.pinv(CK)
+    else:
+        AK, BK, CK, DK = np.zeros((1, 1)), np.zeros((1, 1)), np.zeros((1, 1)), np.zeros((1, 1))
+        CKpinv = np.zeros((1, 1))
+    lq = lqr_dob_gains(nom, gains.Q, gains.R, dt, gains.feedforward_gain)
+    K_p = model.K_p if gains.K_p is None else gains.K_p
+    cvals = {
+        "r": step_deg / RAD2DEG,
+        "K_p": K_p,
+        "k_b": gains.k_b,
+        "k_f": gains.k_f,
+        "delta_h": gains.delta_h,
+        "hysteresis": gains.hysteresis,
+        "smooth_eps": smooth_eps,
+        "L1": gains.L1,
+        "L2": gains.L2,
+        "lam": gains.lam,
+        "K_r": lq.K_r,
+        "bumpless": float(gains.bumpless),
+        "U_COM": (true_plant or model.plant).U_COM,
+        "sat_on": 1.0,
+        "mode_override": -1.0,
+        "J_A": nom.J_A,
+        "D1": nom.D1,
+        "K_RDC": nom.K_RDC,
+        "N": nom.N,
+    }
+    c = np.array([cvals[n] for n in C_NAMES], dtype=float)
+    mats = {
+        "Ad": Ad,
+        "Bu": Bu,
+        "Bw": Bw,
+        "AK": AK,
+        "BK": BK,
+        "CK": CK,
+        "DK": DK,
+        "CKpinv": CKpinv,
+        "Agd": lq.Agd,
+        "Bgd": lq.Bgd,
+        "K1": lq.K1,
+    }
+    s0 = np.zeros(structure.n_state)
+    return LoopInputs(
+        mats,
+        c,
+        s0,
+        {"lqr_spectral_radius": lq.discrete_spectral_radius, "lqr_dc_ratio": lq.dc_ratio},
+    )
+
+
+def _symbols(structure: LoopStructure) -> dict[str, ca.SX]:
+    nk = structure.nk
+    shapes = {
+        "Ad": (7, 7),
+        "Bu": (7, 1),
+        "Bw": (7, 1),
+        "AK": (nk, nk),
+        "BK": (nk, 1),
+        "CK": (1, nk),
+        "DK": (1, 1),
+        "CKpinv": (nk, 1),
+        "Agd": (3, 3),
+        "Bgd": (3, 1),
+        "K1": (1, 3),
+    }
+    return {n: ca.SX.sym(n, *shapes[n]) for n in MAT_NAMES}
+
+
+def step_expr(structure: LoopStructure, s, Td, m: dict, c, dt: float):
+    """Symbolic one-step update of the closed loop.
+
+    Parameters
+    ----------
+    structure : LoopStructure
+    s : casadi.SX
+        Stacked state [x(7), xK(nk), z, T_do, xg(3), mode].
+    Td : casadi.SX
+        Wind torque held over the step, N m.
+    m : dict
+        Symbolic matrices (see :data:`MAT_NAMES`).
+    c : casadi.SX
+        Scalar parameters (see :data:`C_NAMES`).
+    dt : float
+        Step, s.
+
+    Returns
+    -------
+    s_next, y
+        Next state and the outputs named in :data:`Y_NAMES`.
+    """
+    nk = structure.nk
+    x = s[0:7]
+    xk = s[7 : 7 + nk]
+    i = 7 + nk
+    z, T_do, xg, mode = s[i], s[i + 1], s[i + 2 : i + 5], s[i + 5]
+    theta_m, theta_A, omega_A = x[2], x[5], x[6]
+    C = {n: c[CI[n]] for n in C_NAMES}
+    e_deg = (C["r"] - theta_A) * RAD2DEG
+    u_p = p_block(e_deg, C["K_p"])
+
+    zero = ca.SX(0)
+    if structure.feedback == "ss":
+        u_b, xk_run = ss_block(xk, e_deg, m["AK"], m["BK"], m["CK"], m["DK"])
+        xk_reset = C["bumpless"] * (m["CKpinv"] @ (u_p - m["DK"] * e_deg))
+    else:
+        u_b, xk_run, xk_reset = u_p, xk, xk
+    if structure.feedforward:
+        d_hat, T_do_now, z_next, T_do_next = dob_block(
+            z,
+            T_do,
+            theta_A,
+            omega_A,
+            theta_m,
+            C["L1"],
+            C["L2"],
+            C["lam"],
+            C["J_A"],
+            C["D1"],
+            C["K_RDC"],
+            C["N"],
+            dt,
+        )
+        u_d, xg_next = lqr_dob_block(xg, -T_do_now, m["K1"], C["K_r"], m["Agd"], m["Bgd"])
+    else:
+        d_hat, T_do_now, z_next, T_do_next, u_d, xg_next = zero, zero, z, T_do, zero, xg
+
+    if structure.csp:
+        u_fine = C["k_b"] * u_b + C["k_f"] * u_d
+        u_raw, w = csp_block(
+            e_deg, mode, u_p, u_fine, C["delta_h"], C["hysteresis"], C["smooth_eps"]
+        )
+        ov = C["mode_override"]
+        w = ca.if_else(ov >= 0, ov, w)
+        u_raw = w * u_fine + (1 - w) * u_p
+    else:
+        u_raw, w = u_p, ca.SX(1)
+    U = C["U_COM"]
+    u_sat = ca.fmin(ca.fmax(u_raw, -U), U)
+    u_c = ca.if_else(C["sat_on"] > 0, u_sat, u_raw)
+    sat = ca.if_else(ca.fabs(u_raw) > U, 1.0, 0.0)
+    xk_next = w * xk_run + (1 - w) * xk_reset if structure.feedback == "ss" else xk
+    x_next = m["Ad"] @ x + m["Bu"] * u_c + m["Bw"] * Td
+    s_next = ca.vertcat(x_next, xk_next, z_next, T_do_next, xg_next, w)
+    y = ca.vertcat(theta_A, u_c, w, sat, d_hat, T_do_now, u_d, u_b)
+    return s_next, y
+
+
+def step_function(structure: LoopStructure, dt: float) -> ca.Function:
+    """``step(s, Td, *mats, c) -> (s_next, y)`` as an SX Function."""
+    s = ca.SX.sym("s", structure.n_state)
+    Td = ca.SX.sym("Td")
+    m = _symbols(structure)
+    c = ca.SX.sym("c", len(C_NAMES))
+    s_next, y = step_expr(structure, s, Td, m, c, dt)
+    return ca.Function("lct_step", [s, Td, *[m[n] for n in MAT_NAMES], c], [s_next, y])
+
+
+def block_function(structure: LoopStructure, dt: float, M: int) -> ca.Function:
+    """M steps unrolled: ``block(s, W[1xM], *mats, c) -> (s_next, Y[ny x M])``.
+
+    Unrolling a short block in SX and accumulating blocks keeps the parameters from being
+    copied once per step.
+    """
+    s = ca.SX.sym("s", structure.n_state)
+    W = ca.SX.sym("W", 1, M)
+    m = _symbols(structure)
+    c = ca.SX.sym("c", len(C_NAMES))
+    ys = []
+    sk = s
+    for k in range(M):
+        sk, yk = step_expr(structure, sk, W[k], m, c, dt)
+        ys.append(yk)
+    return ca.Function("lct_block", [s, W, *[m[n] for n in MAT_NAMES], c], [sk, ca.horzcat(*ys)])
+
+
+def block_length(n_steps: int, target: int = 20) -> int:
+    """Largest block length <= target that divides n_steps."""
+    for M in range(min(target, n_steps), 0, -1):
+        if n_steps % M == 0:
+            return M
+    return 1
+
+
+def horizon_functions(structure: LoopStructure, dt: float, n_steps: int) -> list[ca.Function]:
+    """The symbolic functions that get compiled for one loop structure and horizon.
+
+    Returns
+    -------
+    list of casadi.Function
+        ``lct_sim(s0, W[1xN], *mats, c) -> (Y[ny x N], s_N)`` and
+        ``lct_obj(s0, W, *mats, c, win[1xN]) -> (J, dJ/dc, dJ/dK1)`` where J is the
+        window-weighted mean square of e in arcsec^2.
+    """
+    M = block_length(n_steps)
+    blk = block_function(structure, dt, M)
+    acc = blk.mapaccum("lct_acc", n_steps // M)
+    s0 = ca.MX.sym("s0", structure.n_state)
+    W = ca.MX.sym("W", 1, n_steps)
+    mats = [ca.MX.sym(n, *blk.size_in(2 + i)) for i, n in enumerate(MAT_NAMES)]
+    c = ca.MX.sym("c", len(C_NAMES))
+    win = ca.MX.sym("win", 1, n_steps)
+    S, Y = acc(s0, W, *mats, c)
+    sim = ca.Function(
+        "lct_sim", [s0, W, *mats, c], [Y, S[:, -1]], ["s0", "W", *MAT_NAMES, "c"], ["Y", "s_end"]
+    )
+    e_as = (c[CI["r"]] - Y[YI["theta_A"], :]) * RAD2ARCSEC
+    J = ca.sum2(win * e_as * e_as) / ca.sum2(win)
+    K1 = mats[MAT_NAMES.index("K1")]
+    obj = ca.Function(
+        "lct_obj",
+        [s0, W, *mats, c, win],
+        [J, ca.gradient(J, c), ca.gradient(J, K1)],
+        ["s0", "W", *MAT_NAMES, "c", "win"],
+        ["J", "dJ_dc", "dJ_dK1"],
+    )
+    return [sim, obj]

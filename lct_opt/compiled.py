@@ -1,0 +1,174 @@
+"""Compiling CasADi Functions to shared objects with gcc, cached on disk.
+
+Owns code generation, the compiler call, the on-disk cache and the interpreted fallback.
+Must not know what the functions compute.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+import warnings
+from collections.abc import Callable
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+CFLAGS = ("-O2", "-shared", "-fPIC", "-std=c99")
+
+
+class CompilerMissingWarning(UserWarning):
+    """No C compiler was found; the interpreted CasADi Function is used instead."""
+
+
+def cache_dir() -> Path:
+    """Where compiled objects live: ``$LCT_OPT_CACHE`` or ``~/.cache/lct_opt``."""
+    root = os.environ.get("LCT_OPT_CACHE")
+    return Path(root) if root else Path.home() / ".cache" / "lct_opt"
+
+
+def find_compiler() -> str | None:
+    """Path of the C compiler (``$CC`` or gcc), or None."""
+    cc = os.environ.get("CC", "gcc")
+    return shutil.which(cc)
+
+
+def compile_functions(
+    key: str, build: Callable[[], list[ca.Function]], names: list[str]
+) -> tuple[dict[str, ca.Function], bool]:
+    """Return compiled versions of the Functions ``build()`` makes, cached under ``key``.
+
+    Parameters
+    ----------
+    key : str
+        Identity of the code (structure, sizes, source hash); the cache file name.
+    build : callable
+        Makes the symbolic Functions; called only when the cache misses or no compiler.
+    names : list of str
+        Names of the Functions to load back.
+
+    Returns
+    -------
+    functions : dict
+        Name to Function (external or interpreted).
+    compiled : bool
+        False when the interpreted fallback is used.
+    """
+    digest = hashlib.sha256(f"{key}|casadi{ca.__version__}|{CFLAGS}".encode()).hexdigest()[:24]
+    so = cache_dir() / f"lct_{digest}.so"
+    if not so.exists():
+        cc = find_compiler()
+        if cc is None:
+            warnings.warn(
+                "no C compiler found (set CC or install gcc): using the interpreted CasADi "
+                "simulator, which is about 10x slower",
+                CompilerMissingWarning,
+                stacklevel=3,
+            )
+            return {f.name(): Interpreted(f) for f in build()}, False
+        _compile(build(), so, cc)
+    return {n: NativeFunction(so, n) for n in names}, True
+
+
+class NativeFunction:
+    """Zero-copy caller of a CasADi-generated C function in a shared object.
+
+    Inputs are dense arrays (any layout; copied to column-major only when needed) and
+    outputs are fresh NumPy arrays with the Function's shapes. Avoids CasADi's DM
+    conversions, which cost more than the simulation itself for long horizons.
+
+    Parameters
+    ----------
+    so : Path
+        The shared object.
+    name : str
+        The function's name in it.
+    """
+
+    def __init__(self, so: Path, name: str) -> None:
+        self._ext = ca.external(name, str(so))  # for shapes, and a reference implementation
+        lib = ctypes.CDLL(str(so))
+        self._lib = lib
+        self._fn = getattr(lib, name)
+        self._fn.restype = ctypes.c_int
+        work = getattr(lib, f"{name}_work")
+        sz = [ctypes.c_longlong() for _ in range(4)]
+        if work(*[ctypes.byref(v) for v in sz]) != 0:
+            raise RuntimeError(f"{name}_work failed")
+        n_arg, n_res, n_iw, n_w = (max(int(v.value), 1) for v in sz)
+        self._iw = np.zeros(n_iw, dtype=np.int64)
+        self._w = np.zeros(n_w, dtype=np.float64)
+        self._arg = (ctypes.c_void_p * n_arg)()
+        self._res = (ctypes.c_void_p * n_res)()
+        self.n_in = self._ext.n_in()
+        self.n_out = self._ext.n_out()
+        self._in_shapes = [self._ext.size_in(i) for i in range(self.n_in)]
+        self._out_shapes = [self._ext.size_out(i) for i in range(self.n_out)]
+        for i in range(self.n_in):
+            if self._ext.nnz_in(i) != self._in_shapes[i][0] * self._in_shapes[i][1]:
+                raise RuntimeError(f"{name}: input {i} is sparse; NativeFunction needs dense")
+
+    def name(self) -> str:
+        return self._ext.name()
+
+    def __call__(self, *args: np.ndarray) -> list[np.ndarray]:
+        if len(args) != self.n_in:
+            raise TypeError(f"{self.name()} takes {self.n_in} inputs, got {len(args)}")
+        keep = []
+        for i, (a, shape) in enumerate(zip(args, self._in_shapes, strict=True)):
+            arr = np.asarray(a, dtype=np.float64)
+            if arr.size != shape[0] * shape[1]:
+                raise ValueError(
+                    f"{self.name()} input {i}: expected shape {shape}, got {arr.shape}"
+                )
+            arr = np.asfortranarray(arr.reshape(shape, order="F") if arr.ndim < 2 else arr)
+            keep.append(arr)
+            self._arg[i] = arr.ctypes.data
+        outs = [np.empty(shape, order="F") for shape in self._out_shapes]
+        for i, o in enumerate(outs):
+            self._res[i] = o.ctypes.data
+        rc = self._fn(
+            self._arg,
+            self._res,
+            self._iw.ctypes.data_as(ctypes.c_void_p),
+            self._w.ctypes.data_as(ctypes.c_void_p),
+            0,
+        )
+        if rc != 0:
+            raise RuntimeError(f"{self.name()} returned {rc}")
+        return outs
+
+
+def _compile(funcs: list[ca.Function], so: Path, cc: str) -> None:
+    so.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=so.parent) as tmp:
+        cwd = Path(tmp)
+        gen = ca.CodeGenerator("lct_gen.c", {"with_header": False})
+        for f in funcs:
+            gen.add(f)
+        gen.generate(str(cwd) + os.sep)
+        tmp_so = cwd / "out.so"
+        proc = subprocess.run(
+            [cc, *CFLAGS, "lct_gen.c", "-o", str(tmp_so), "-lm"],
+            cwd=cwd,
+            capture_output=True,
+            text=True,
+        )
+        if proc.returncode != 0:
+            raise RuntimeError(f"compiling the simulator failed:\n{proc.stderr[-2000:]}")
+        os.replace(tmp_so, so)  # atomic: concurrent processes never see half a file
+
+
+class Interpreted:
+    """Calls an interpreted CasADi Function with NumPy in and out, like NativeFunction."""
+
+    def __init__(self, f: ca.Function) -> None:
+        self._f = f
+
+    def __call__(self, *args: np.ndarray) -> list[np.ndarray]:
+        return [np.array(o) for o in self._f(*args)]

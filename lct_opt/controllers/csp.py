@@ -1,0 +1,45 @@
+"""The controller switching policy (seed Eq. 34), exact or smoothed; no other logic."""
+
+from __future__ import annotations
+
+import casadi as ca
+
+
+def sigmoid(x):
+    """Logistic function 1/(1 + exp(-x)), written to stay finite for large |x|."""
+    return 0.5 * (1 + ca.tanh(0.5 * x))
+
+
+def csp_block(e_deg, mode, u_p, u_fine, delta_h, hysteresis, smooth_eps):
+    r"""Blend the transient and fine-tracking commands.
+
+    Exact (``smooth_eps == 0``): fine tracking when |e| <= delta_h, or, once in fine
+    tracking, while |e| <= delta_h + hysteresis; Eq. 34 when hysteresis = 0.
+    Smoothed (``smooth_eps > 0``): the indicator becomes
+    :math:`\sigma((\Delta_h + b m - |e|_\epsilon)/\epsilon)` with
+    :math:`|e|_\epsilon = \sqrt{e^2 + \epsilon^2}`, used only for gradients.
+
+    Parameters
+    ----------
+    e_deg : casadi.SX
+        Error, deg.
+    mode : casadi.SX
+        Fine-tracking indicator of the previous step (0 or 1; in [0, 1] when smoothed).
+    u_p, u_fine : casadi.SX
+        Transient (P) and fine (k_b u_b + k_f u_d) commands, V.
+    delta_h, hysteresis : casadi.SX or float
+        Threshold and band, deg.
+    smooth_eps : casadi.SX or float
+        Sigmoid width, deg; 0 for the exact switch.
+
+    Returns
+    -------
+    u, w
+        Blended command (V) and the fine-tracking weight w (the next mode).
+    """
+    thr = delta_h + hysteresis * mode
+    exact = ca.if_else(ca.fabs(e_deg) <= thr, 1.0, 0.0)
+    eps = ca.fmax(smooth_eps, 1e-300)
+    smooth = sigmoid((thr - ca.sqrt(e_deg * e_deg + eps * eps)) / eps)
+    w = ca.if_else(smooth_eps > 0, smooth, exact)
+    return w * u_fine + (1 - w) * u_p, w

@@ -1,0 +1,114 @@
+"""LQR-DOB (seed Eq. 25-31): the gains from the ARE and the feedforward block.
+
+Owns the LQR gain computation on the internal actuator model and its discrete update.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+import scipy.linalg
+
+from ..model import actuator_matrices_symbolic, zoh
+from ..params import PlantParams
+
+
+@dataclass(frozen=True)
+class LqrDobGains:
+    """LQR-DOB gains and the discrete internal actuator model.
+
+    Attributes
+    ----------
+    K1 : ndarray, (1, 3)
+        State feedback R^-1 B_g^T P over x_g = [I (A), omega_m (rad/s), theta_m (rad)], V per
+        unit state.
+    K_r : float
+        Reference gain, V/(N m).
+    P : ndarray, (3, 3)
+        ARE solution (seed Eq. 31).
+    A_g, B_g, C_g : ndarray
+        Continuous actuator model (3x3, 3x1, 1x3).
+    Agd, Bgd : ndarray
+        Its zero-order-hold discretisation at ``dt``.
+    dc_ratio : float
+        Steady-state ratio of actuator torque to reference with these gains (1 for "dc").
+    dt : float
+        Step, s.
+    """
+
+    K1: np.ndarray
+    K_r: float
+    P: np.ndarray
+    A_g: np.ndarray
+    B_g: np.ndarray
+    C_g: np.ndarray
+    Agd: np.ndarray
+    Bgd: np.ndarray
+    dc_ratio: float
+    dt: float
+
+    @property
+    def discrete_spectral_radius(self) -> float:
+        """Largest |eig| of Agd - Bgd K1: the internal loop as implemented (< 1 is stable)."""
+        return float(np.max(np.abs(np.linalg.eigvals(self.Agd - self.Bgd @ self.K1))))
+
+
+def actuator_model(plant: PlantParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Numeric A_g, B_g, C_g of the internal actuator model."""
+    return tuple(
+        np.array(ca.DM(M), dtype=float) for M in actuator_matrices_symbolic(plant.as_dict())
+    )  # type: ignore[return-value]
+
+
+def lqr_dob_gains(
+    plant: PlantParams, Q: float, R: float, dt: float, feedforward_gain: str = "dc"
+) -> LqrDobGains:
+    """Solve seed Eq. 31 and form the tracking gain.
+
+    Parameters
+    ----------
+    plant : PlantParams
+        The controller's nominal plant.
+    Q : float
+        Weight on (T~ - r)^2, 1/(N m)^2.
+    R : float
+        Weight on u_d^2, 1/V^2.
+    dt : float
+        Controller step, s.
+    feedforward_gain : {"dc", "costate"}
+        See :class:`lct_opt.gains.GainSet`.
+    """
+    A_g, B_g, C_g = actuator_model(plant)
+    P = scipy.linalg.solve_continuous_are(A_g, B_g, Q * C_g.T @ C_g, np.array([[R]]))
+    K1 = (B_g.T @ P) / R
+    Acl = A_g - B_g @ K1
+    G_cl0 = float(-(C_g @ np.linalg.solve(Acl, B_g))[0, 0])
+    if feedforward_gain == "dc":
+        K_r = 1.0 / G_cl0
+    else:
+        K_r = float(-(B_g.T @ np.linalg.solve(Acl.T, C_g.T))[0, 0] * Q / R)
+    Agd, Bgd = zoh(A_g, B_g, dt)
+    return LqrDobGains(K1, K_r, P, A_g, B_g, C_g, Agd, Bgd, G_cl0 * K_r, dt)
+
+
+def lqr_dob_block(xg, r, K1, K_r, Agd, Bgd):
+    """One step of the LQR-DOB feedforward with its internal actuator model.
+
+    Parameters
+    ----------
+    xg : casadi.SX, (3, 1)
+        Internal model state [I, omega_m, theta_m].
+    r : casadi.SX
+        Torque reference, N m (r = -T_do).
+    K1, K_r, Agd, Bgd : casadi.SX
+        Gains and the discrete model.
+
+    Returns
+    -------
+    u_d, xg_next
+        Feedforward command (V) and the next internal state.
+    """
+    u_d = -(K1 @ xg) + K_r * r
+    return u_d, Agd @ xg + Bgd * u_d

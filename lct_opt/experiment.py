@@ -1,0 +1,168 @@
+"""Running named controllers on scenarios: wind per run, loop inputs, the simulator.
+
+Owns the glue from (controller name, gain set, scenario, seeds) to a SimResult. Must not
+synthesise (it loads a saved H-inf controller or asks lct_opt.synth for one) or plot.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+from .closed_loop import DiscreteController, LoopInputs, LoopStructure, loop_inputs
+from .gains import GainSet
+from .params import ModelData
+from .scenario import REPO_ROOT, Scenario
+from .simulate import SimOptions, SimResult, Simulator
+
+DEFAULT_HINF_FILE = REPO_ROOT / "results" / "hinf_riccati.json"
+"""Where ``lct-opt synth --method riccati`` saves the H-inf controller by default."""
+
+
+@dataclass(frozen=True)
+class ContinuousController:
+    """A continuous linear controller, input e in deg, output u in V.
+
+    Attributes
+    ----------
+    A, B, C, D : ndarray
+    source : str
+        Where it came from (file or synthesis).
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    source: str
+
+    def discretize(self, dt: float) -> DiscreteController:
+        return DiscreteController.from_continuous(self.A, self.B, self.C, self.D, dt)
+
+
+@lru_cache(maxsize=8)
+def _load_hinf_cached(path: str, mtime: float) -> ContinuousController:
+    from .synth import load_controller
+
+    ss = load_controller(path)
+    return ContinuousController(
+        np.asarray(ss.A), np.asarray(ss.B), np.asarray(ss.C), np.asarray(ss.D), source=path
+    )
+
+
+@lru_cache(maxsize=2)
+def _synthesize_default() -> ContinuousController:
+    from .synth import synthesize
+
+    res = synthesize("riccati")
+    K = res.controller
+    return ContinuousController(
+        np.asarray(K.A),
+        np.asarray(K.B),
+        np.asarray(K.C),
+        np.asarray(K.D),
+        source="synthesized (riccati, paper weights)",
+    )
+
+
+def load_hinf(path: str | Path | None = None) -> ContinuousController:
+    """The H-inf controller: from ``path``, else the saved default, else a fresh synthesis."""
+    p = Path(path) if path is not None else DEFAULT_HINF_FILE
+    if path is None and not p.exists():
+        return _synthesize_default()
+    return _load_hinf_cached(str(p.resolve()), p.stat().st_mtime)
+
+
+@dataclass(frozen=True)
+class ControllerSetup:
+    """A named controller ready to simulate.
+
+    Attributes
+    ----------
+    name : str
+        One of ``p``, ``hinf``, ``p+lqrdob``, ``hinf+lqrdob``.
+    gains : GainSet
+    structure : LoopStructure
+    hinf : ContinuousController or None
+    """
+
+    name: str
+    gains: GainSet
+    structure: LoopStructure
+    hinf: ContinuousController | None
+
+    def inputs(
+        self, model: ModelData, scenario: Scenario, smooth_eps: float = 0.0, true_plant=None
+    ) -> LoopInputs:
+        fb = self.hinf.discretize(scenario.dt) if self.hinf is not None else None
+        return loop_inputs(
+            self.structure,
+            model,
+            self.gains,
+            scenario.dt,
+            scenario.step_deg,
+            fb,
+            true_plant=true_plant,
+            smooth_eps=smooth_eps,
+        )
+
+
+def setup_controller(
+    name: str, gains: GainSet | None = None, hinf: ContinuousController | str | Path | None = None
+) -> ControllerSetup:
+    """Prepare one of the four controllers of the paper's Table 2."""
+    gains = gains or GainSet()
+    needs_hinf = name.startswith("hinf")
+    K = None
+    if needs_hinf:
+        K = hinf if isinstance(hinf, ContinuousController) else load_hinf(hinf)
+    structure = LoopStructure.for_controller(name, nk=K.A.shape[0] if K is not None else 1)
+    return ControllerSetup(name, gains, structure, K)
+
+
+def wind_torque_batch(
+    scenario: Scenario, model: ModelData, seeds: list[int], wind_file: str | Path | None = None
+) -> np.ndarray:
+    """Wind torque for each run, (n_runs, N) N m: seeded realisations or a replayed record."""
+    from . import wind
+
+    if wind_file is not None:
+        rec = wind.load_wind_record(wind_file)
+        t = np.arange(scenario.n_steps) * scenario.dt
+        T = wind.record_torque(rec, t, model.wind.k_T)
+        return np.tile(T, (len(seeds), 1))
+    return np.asarray(wind.realize_batch(scenario, model.wind, seeds)).T
+
+
+def simulate(
+    setup: ControllerSetup,
+    scenario: Scenario,
+    model: ModelData,
+    seeds: list[int] | None = None,
+    wind_file: str | Path | None = None,
+    options: SimOptions | None = None,
+    true_plant=None,
+) -> SimResult:
+    """Simulate one controller on one scenario for several seeds in one batch."""
+    seeds = [0] if seeds is None else list(seeds)
+    T_d = wind_torque_batch(scenario, model, seeds, wind_file)
+    sim = Simulator(setup.structure, scenario.dt, scenario.n_steps, options)
+    inp = setup.inputs(model, scenario, true_plant=true_plant)
+    labels = [
+        f"{scenario.name}/seed{s}" if wind_file is None else f"{scenario.name}/record"
+        for s in seeds
+    ]
+    res = sim.run(inp, T_d, scenario.window, labels)
+    res.meta.update(
+        {
+            "controller": setup.name,
+            "scenario": scenario.name,
+            "seeds": seeds,
+            "model_hash": model.hash,
+            "scenario_hash": scenario.hash,
+        }
+    )
+    return res
