@@ -68,6 +68,80 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     return code
 
 
+def cmd_compare(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from .compare import judge_claims, run_comparison
+    from .compare_report import (
+        claims_text,
+        error_trace_figures,
+        step_response_figure,
+        table_markdown,
+        write_comparison,
+    )
+    from .gains import load_gains
+    from .params import load_model
+    from .progress import progress_bar
+
+    model = load_model(args.model)
+    gains = load_gains(args.gains)
+    seeds = list(range(args.seeds))
+    with progress_bar(total=36, desc="compare", unit="cell", disable=args.json) as bar:
+        cmp = run_comparison(
+            model, gains, seeds, hinf=args.hinf, progress=lambda done, total: bar.update(1)
+        )
+    claims = judge_claims(cmp)
+    out = Path(args.out)
+    files = write_comparison(cmp, claims, out)
+    if not args.no_figures:
+        files += error_trace_figures(model, gains, out, hinf=args.hinf)
+        files.append(step_response_figure(model, gains, out, hinf=args.hinf))
+    text = "\n".join(
+        [
+            table_markdown(cmp),
+            claims_text(claims),
+            "",
+            f"{len(seeds)} seed(s), 9 x 4 grid in {cmp.wall_s:.1f} s; wrote:",
+        ]
+        + [f"  {f}" for f in files]
+    )
+    _emit({**cmp.to_dict(), "files": [str(f) for f in files]}, args.json, text)
+    return 0
+
+
+def cmd_calibrate(args: argparse.Namespace) -> int:
+    from .calibrate import calibrate, write_calibration
+    from .gains import load_gains
+    from .params import load_model
+
+    model = load_model(args.model, calibration=False)
+    res = calibrate(
+        model, args.controller, load_gains(args.gains), list(range(args.seeds)), hinf=args.hinf
+    )
+    path = (
+        None
+        if args.dry_run
+        else write_calibration(res, model, args.out)
+        if args.out
+        else (write_calibration(res, model))
+    )
+    d = {k: getattr(res, k) for k in res.__dataclass_fields__}
+    d["written"] = None if path is None else str(path)
+    lines = [
+        f"calibrated k_T = {res.k_T:.5g} N m s^2/m^2 (physical {res.k_T_physical:.5g})",
+        f"calibrated L_u = {res.L_u:.5g} m (physical {res.L_u_physical:.5g})",
+    ]
+    for n, tgt in res.targets.items():
+        lines.append(f"  {n}: {res.achieved[n]:.4f} arcsec (paper {tgt:.4f})")
+    lines.append(
+        f"max relative residual {res.residual:.2e}; ratio reachable: "
+        f"{res.ratio_reachable}; {res.wall_s:.1f} s"
+    )
+    lines.append(f"wrote {path}" if path else "dry run: nothing written")
+    _emit(d, args.json, "\n".join(lines))
+    return 0
+
+
 def _add_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--model", default=None, help="model data file (default: shipped model)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
@@ -102,6 +176,27 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--plot", default=None, help="write the error trace to this PNG")
     p.set_defaults(func=cmd_simulate)
+
+    p = sub.add_parser("compare", help="the paper's 4-controller x 9-wind comparison")
+    _add_common(p)
+    p.add_argument("--seeds", type=int, default=8, help="seeds per cell (0..K-1)")
+    p.add_argument("--out", default="results/compare")
+    p.add_argument("--gains", default=None)
+    p.add_argument("--hinf", default=None)
+    p.add_argument("--no-figures", action="store_true")
+    p.set_defaults(func=cmd_compare)
+
+    p = sub.add_parser("calibrate", help="fit k_T and L_u to the paper's published RMS")
+    _add_common(p)
+    p.add_argument("--controller", default="hinf+lqrdob")
+    p.add_argument("--seeds", type=int, default=8)
+    p.add_argument("--gains", default=None)
+    p.add_argument("--hinf", default=None)
+    p.add_argument(
+        "--out", default=None, help="overlay file (default lct_opt/data/calibration.toml)"
+    )
+    p.add_argument("--dry-run", action="store_true")
+    p.set_defaults(func=cmd_calibrate)
     return ap
 
 

@@ -116,6 +116,8 @@ class SimResult:
         One label per run (scenario and seed).
     linear_spectral_radius : float
         Largest |eig| of the discrete fine-tracking loop (no saturation); < 1 is stable.
+        For a batch with per-run inputs, the largest over the runs (each run is scored
+        with its own).
     wall_s : float
         Time spent in the compiled function, s.
     compiled : bool
@@ -268,12 +270,17 @@ class Simulator:
         t0 = time.perf_counter()
         Ys = [self.raw(inp, T_d[i]) for i, inp in enumerate(per_run)]
         wall = time.perf_counter() - t0
-        rho = linear_spectral_radius(self.structure, per_run[0], self.dt)
+        # One spectral radius per distinct LoopInputs: runs of a batch may differ in gains.
+        rho_of: dict[int, float] = {}
+        for inp in per_run:
+            if id(inp) not in rho_of:
+                rho_of[id(inp)] = linear_spectral_radius(self.structure, inp, self.dt)
+        rho = max(rho_of.values())
         wmask = self.window_weights(window) > 0
         scores, traces = [], {n: [] for n in closed_loop.Y_NAMES}
         for inp, Y in zip(per_run, Ys, strict=True):
             r = inp.c[CI["r"]]
-            scores.append(self._score(Y, r, wmask, rho, inp))
+            scores.append(self._score(Y, r, wmask, rho_of[id(inp)], inp))
             if self.options.keep_traces:
                 for n in closed_loop.Y_NAMES:
                     traces[n].append(Y[YI[n]])
