@@ -69,9 +69,9 @@ def test_drive_train_mode(plant: PlantModel, params: PlantParams) -> None:
     # Hand formula: two inertias J_A and N^2 J_m on the reducer spring K_RDC resonate at
     # sqrt(K_RDC (1/J_A + 1/(N^2 J_m)))/2pi = 13.41 Hz; the motor's electrical coupling moves
     # it by about 0.1 %, so this check is to 0.5 %.
-    two_inertia = math.sqrt(
-        params.K_RDC * (1 / params.J_A + 1 / (params.N**2 * params.J_m))
-    ) / (2 * math.pi)
+    two_inertia = math.sqrt(params.K_RDC * (1 / params.J_A + 1 / (params.N**2 * params.J_m))) / (
+        2 * math.pi
+    )
     assert mode.freq_hz == pytest.approx(two_inertia, rel=5e-3)
 
 
@@ -148,7 +148,9 @@ def test_symbolic_plant_equals_numeric(plant: PlantModel, params: PlantParams) -
 def test_symbolic_plant_jacobian(params: PlantParams) -> None:
     p_sym, (f, *_) = symbolic_plant(params, ("J_A",))
     x_sym = ca.SX.sym("x", 7)
-    jac = ca.Function("dxdot_dJ_A", [x_sym, p_sym], [ca.jacobian(f(x_sym, 2.0, 3000.0, p_sym), p_sym)])
+    jac = ca.Function(
+        "dxdot_dJ_A", [x_sym, p_sym], [ca.jacobian(f(x_sym, 2.0, 3000.0, p_sym), p_sym)]
+    )
     rng = np.random.default_rng(11)
     x = rng.standard_normal(7) * np.array([10, 50, 100, 1e-2, 1e-2, 1e-2, 1e-2])
     J_A = params.J_A

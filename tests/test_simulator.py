@@ -62,9 +62,7 @@ def sim_plqr() -> Simulator:
 
 
 def p_inputs(model: ModelData, gains: GainSet | None = None, step_deg: float = STEP_DEG):
-    return loop_inputs(
-        LoopStructure.for_controller("p"), model, gains or GainSet(), DT, step_deg
-    )
+    return loop_inputs(LoopStructure.for_controller("p"), model, gains or GainSet(), DT, step_deg)
 
 
 # ------------------------------------------------------------------ against the reference
@@ -73,8 +71,9 @@ def p_inputs(model: ModelData, gains: GainSet | None = None, step_deg: float = S
 def test_p_loop_equals_reference(sim_p: Simulator, model: ModelData, wind: np.ndarray) -> None:
     assert sim_p.compiled
     Y = sim_p.raw(p_inputs(model), wind)
-    theta_fast = ref.simulate_p(ref.DiscretePlant.from_params(model.plant, DT), model.K_p,
-                                R_RAD, wind)
+    theta_fast = ref.simulate_p(
+        ref.DiscretePlant.from_params(model.plant, DT), model.K_p, R_RAD, wind
+    )
     trace = ref.simulate_loop("p", model.plant, ref_gains(GainSet(), model), DT, R_RAD, wind)
     assert np.max(np.abs(Y[YI["theta_A"]] - theta_fast)) <= 1e-9
     assert np.max(np.abs(Y[YI["theta_A"]] - trace.theta_A)) <= 1e-9
@@ -146,7 +145,12 @@ def test_state_space_loops_equal_reference(
     Y = sim.raw(loop_inputs(structure, model, gains, DT, step_deg, feedback=fb), wind[:n])
     ss = ref.StateSpaceFeedback(fb.A, fb.B[:, 0], fb.C[0], float(fb.D[0, 0]))
     trace = ref.simulate_loop(
-        controller, model.plant, ref_gains(gains, model), DT, math.radians(step_deg), wind[:n],
+        controller,
+        model.plant,
+        ref_gains(gains, model),
+        DT,
+        math.radians(step_deg),
+        wind[:n],
         feedback=ss,
     )
     assert np.max(np.abs(Y[YI["theta_A"]] - trace.theta_A)) <= 1e-9
@@ -240,9 +244,7 @@ def test_p_loop_linear_stability_and_gain_margin(sim_p: Simulator, model: ModelD
     assert max_real_pole(model.K_p * gm * 1.05) > 0.0
 
 
-def test_step_reaches_and_holds_target_with_saturation(
-    sim_p: Simulator, model: ModelData
-) -> None:
+def test_step_reaches_and_holds_target_with_saturation(sim_p: Simulator, model: ModelData) -> None:
     res = sim_p.run(p_inputs(model), np.zeros(N_STEPS), WINDOW)
     t = res.t
     U = model.plant.U_COM

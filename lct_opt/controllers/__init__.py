@@ -6,7 +6,7 @@ arguments, so the simulator compiles them and the tuner differentiates through t
 
 from .csp import csp_block, sigmoid
 from .dob import dob_block
-from .lqr_dob import LqrDobGains, lqr_dob_block, lqr_dob_gains
+from .lqr_dob import LqrDobGains, lqr_dob_block, lqr_dob_gains, lqr_dob_sensitivity
 from .p import p_block
 from .statespace import ss_block
 
@@ -16,6 +16,7 @@ __all__ = [
     "dob_block",
     "lqr_dob_block",
     "lqr_dob_gains",
+    "lqr_dob_sensitivity",
     "p_block",
     "sigmoid",
     "ss_block",

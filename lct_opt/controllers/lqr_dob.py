@@ -112,3 +112,46 @@ def lqr_dob_block(xg, r, K1, K_r, Agd, Bgd):
     """
     u_d = -(K1 @ xg) + K_r * r
     return u_d, Agd @ xg + Bgd * u_d
+
+
+def lqr_dob_sensitivity(
+    plant: PlantParams, Q: float, R: float, dt: float, feedforward_gain: str = "dc"
+) -> tuple[LqrDobGains, np.ndarray, np.ndarray]:
+    """Gains and their exact derivatives with respect to (Q, R).
+
+    By the implicit function theorem on the ARE
+    A_g^T P + P A_g - P B_g R^-1 B_g^T P + Q C_g^T C_g = 0: with A_cl = A_g - B_g K1,
+    A_cl^T dP + dP A_cl = -(dQ C_g^T C_g + dR K1^T K1), a Lyapunov solve per parameter;
+    dK1 = R^-1 B_g^T dP - (dR/R) K1; and K_r follows by differentiating its formula.
+
+    Returns
+    -------
+    gains : LqrDobGains
+    dK1 : ndarray, (2, 3)
+        Rows d K1/dQ and d K1/dR.
+    dKr : ndarray, (2,)
+        d K_r/dQ and d K_r/dR.
+    """
+    g = lqr_dob_gains(plant, Q, R, dt, feedforward_gain)
+    A, B, C = g.A_g, g.B_g, g.C_g
+    Acl = A - B @ g.K1
+    CtC = C.T @ C
+    KtK = g.K1.T @ g.K1
+    dK1 = np.zeros((2, 3))
+    dKr = np.zeros(2)
+    Minv_B = np.linalg.solve(Acl, B)
+    G = float(-(C @ Minv_B)[0, 0])
+    for i, (dQ, dR) in enumerate(((1.0, 0.0), (0.0, 1.0))):
+        rhs = -(dQ * CtC + dR * KtK)
+        dP = scipy.linalg.solve_continuous_lyapunov(Acl.T, rhs)
+        dK = (B.T @ dP) / R - (dR / R) * g.K1
+        dK1[i] = dK.ravel()
+        # d(Acl^-1) = Acl^-1 B dK Acl^-1, since dAcl = -B dK.
+        dMinv_B = np.linalg.solve(Acl, B @ (dK @ Minv_B))
+        dG = float(-(C @ dMinv_B)[0, 0])
+        if feedforward_gain == "dc":
+            dKr[i] = -dG / G**2
+        else:
+            # K_r = (Q/R) * (-B^T Acl^-T C^T) = (Q/R) * G_T with G_T the same scalar as G.
+            dKr[i] = (dQ / R - dR * Q / R**2) * G + (Q / R) * dG
+    return g, dK1, dKr
