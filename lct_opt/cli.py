@@ -28,44 +28,107 @@ def cmd_model(args: argparse.Namespace) -> int:
 def cmd_simulate(args: argparse.Namespace) -> int:
     from .experiment import setup_controller, simulate
     from .gains import load_gains
+    from .gainset import load_gainset
     from .params import load_model
     from .plots import plot_error_trace
     from .scenario import list_scenarios, load_scenario
 
     model = load_model(args.model)
-    gains = load_gains(args.gains)
-    setup = setup_controller(args.controller, gains, args.hinf)
-    names = list_scenarios() if args.scenario == "all" else [args.scenario]
-    seeds = list(range(args.seed, args.seed + args.runs))
+    controller, hinf, seeds = args.controller, args.hinf, None
+    recorded = None
+    if args.gains and args.gains.endswith(".json"):
+        gs = load_gainset(args.gains, model, force=args.force)
+        gains, controller, hinf = gs.gains, args.controller or gs.controller, gs.hinf
+        if args.scenario is None and len(gs.doc["scenarios"]) == 1:
+            args.scenario = gs.doc["scenarios"][0]
+        if args.seed is None:
+            seeds = gs.train_seeds()
+            recorded = gs.doc["objective"]["train"]["per_scenario"]
+    else:
+        gains = load_gains(args.gains)
+    controller = controller or "p"
+    setup = setup_controller(controller, gains, hinf)
+    scen = args.scenario or "v15-a6"
+    names = list_scenarios() if scen == "all" else [scen]
+    if seeds is None:
+        first = 0 if args.seed is None else args.seed
+        seeds = list(range(first, first + args.runs))
     out, lines, code = [], [], 0
     for name in names:
         sc = load_scenario(name)
         res = simulate(setup, sc, model, seeds, args.wind_file)
         summ = res.summary()
+        if recorded is not None and sc.name in recorded:
+            got = [s.rms_arcsec for s in res.scores]
+            summ["recorded_rms_arcsec"] = recorded[sc.name]
+            summ["reproduces_recorded"] = got == recorded[sc.name]
         out.append(summ)
         if summ["diverged"]:
             code = 3
             lines.append(
-                f"{sc.name:8s} {args.controller:12s} DIVERGED at t = "
+                f"{sc.name:8s} {controller:12s} DIVERGED at t = "
                 f"{summ['t_diverged']:.3f} s: {summ['diverge_reason']}"
             )
         else:
             verdict = "meets" if summ["rms_arcsec"] < 3.0 else "misses"
             lines.append(
-                f'{sc.name:8s} {args.controller:12s} RMS {summ["rms_arcsec"]:8.4f}"  '
+                f'{sc.name:8s} {controller:12s} RMS {summ["rms_arcsec"]:8.4f}"  '
                 f'mean {summ["mean_arcsec"]:+8.4f}"  max|e| {summ["max_abs_arcsec"]:8.4f}"  '
                 f'({verdict} 3")  [{res.wall_s * 1e3:.1f} ms for {len(seeds)} run(s)]'
+            )
+        if "reproduces_recorded" in summ:
+            lines.append(
+                f"  recorded objective reproduced bit for bit: {summ['reproduces_recorded']}"
             )
         if args.plot:
             path = args.plot if len(names) == 1 else args.plot.replace(".png", f"-{sc.name}.png")
             plot_error_trace(
-                {args.controller: res},
-                path,
-                title=f"{args.controller} on {sc.name} (seed {args.seed})",
+                {controller: res}, path, title=f"{controller} on {sc.name} (seed {seeds[0]})"
             )
             lines.append(f"  plot: {path}")
     _emit(out[0] if len(out) == 1 else out, args.json, "\n".join(lines))
     return code
+
+
+def cmd_tune(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from .gains import load_gains
+    from .params import load_model
+    from .scenario import list_scenarios, load_scenario
+    from .tune_run import TuneJob, run_tune_jobs
+    from .tuning_spec import load_tuning_spec
+
+    model = load_model(args.model)
+    spec = load_tuning_spec(args.spec)
+    base = load_gains(args.gains)
+    if args.robust:
+        jobs = [TuneJob("robust", [load_scenario(n) for n in list_scenarios()], robust=True)]
+    elif args.all:
+        jobs = [TuneJob(n, [load_scenario(n)]) for n in list_scenarios()]
+    else:
+        sc = load_scenario(args.scenario)
+        jobs = [TuneJob(sc.name, [sc])]
+    try:
+        summary = run_tune_jobs(
+            jobs,
+            spec,
+            model,
+            base,
+            Path(args.out),
+            hinf=args.hinf,
+            resume=args.resume,
+            show_progress=not args.json,
+        )
+    except KeyboardInterrupt:
+        print(
+            "lct-opt: interrupted; the optimiser state is checkpointed under "
+            f"{args.out}/.checkpoints; continue with the same command and --resume",
+            file=sys.stderr,
+        )
+        return 130
+    _emit(summary["json"], args.json, summary["text"])
+    return 0
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
@@ -161,9 +224,24 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("simulate", help="simulate a controller on a wind scenario")
     _add_common(p)
-    p.add_argument("--scenario", default="v15-a6", help="scenario name, file, or 'all'")
-    p.add_argument("--controller", default="p", choices=["p", "hinf", "p+lqrdob", "hinf+lqrdob"])
-    p.add_argument("--seed", type=int, default=0, help="first run seed")
+    p.add_argument(
+        "--scenario",
+        default=None,
+        help="scenario name, file, or 'all' (default v15-a6, or the gain set's)",
+    )
+    p.add_argument(
+        "--controller",
+        default=None,
+        choices=["p", "hinf", "p+lqrdob", "hinf+lqrdob"],
+        help="default p, or the gain set's controller",
+    )
+    p.add_argument("--force", action="store_true", help="load a gain set tuned on another model")
+    p.add_argument(
+        "--seed",
+        type=int,
+        default=None,
+        help="first run seed (default 0; with a JSON gain set, its training seeds)",
+    )
     p.add_argument("--runs", type=int, default=1, help="number of seeds from --seed")
     p.add_argument(
         "--gains", default=None, help="gain-set file (default tuning/default_gains.toml)"
@@ -176,6 +254,22 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--plot", default=None, help="write the error trace to this PNG")
     p.set_defaults(func=cmd_simulate)
+
+    p = sub.add_parser("tune", help="tune the DOB-CPC gains against RMS pointing error")
+    _add_common(p)
+    p.add_argument("--scenario", default="v15-a6")
+    p.add_argument("--all", action="store_true", help="tune each of the nine scenarios")
+    p.add_argument(
+        "--robust",
+        action="store_true",
+        help="one gain set for all nine winds (min-max over scenarios)",
+    )
+    p.add_argument("--spec", default=None, help="tuning spec (default tuning/dob_cpc.toml)")
+    p.add_argument("--gains", default=None, help="starting gain set (TOML)")
+    p.add_argument("--hinf", default=None)
+    p.add_argument("--out", default="results/gains")
+    p.add_argument("--resume", action="store_true", help="continue from the checkpoint")
+    p.set_defaults(func=cmd_tune)
 
     p = sub.add_parser("compare", help="the paper's 4-controller x 9-wind comparison")
     _add_common(p)
