@@ -89,7 +89,7 @@ class OptimizerSpec:
     popsize: int = 0
     sigma0: float = 0.25
     ipopt_iter: int = 30
-    smooth_eps: float = 0.002
+    smooth_eps: float = 0.02
     seed: int = 1
 
 
@@ -222,7 +222,7 @@ def load_tuning_spec(path: str | Path | None = None) -> TuningSpec:
         popsize=otab.integer("popsize", 0),
         sigma0=otab.number("sigma0", 0.25, positive=True),
         ipopt_iter=otab.integer("ipopt_iter", 30),
-        smooth_eps=otab.number("smooth_eps", 0.002, positive=True, unit="deg"),
+        smooth_eps=otab.number("smooth_eps", 0.02, positive=True, unit="deg"),
         seed=otab.integer("seed", 1),
     )
     otab.reject_unknown()

@@ -1,0 +1,224 @@
+"""Tuning: exact gradients, improvement on held-out wind, export round trip, resume, specs."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from lct_opt.errors import ConfigError
+from lct_opt.experiment import setup_controller, simulate
+from lct_opt.gains import load_gains
+from lct_opt.gainset import load_gainset
+from lct_opt.objective import TuningObjective
+from lct_opt.params import load_model
+from lct_opt.scenario import load_scenario
+from lct_opt.tune import tune
+from lct_opt.tune_run import TuneJob, run_job
+from lct_opt.tuning_spec import load_tuning_spec
+
+SPEC = """
+[tune]
+controller = "p+lqrdob"
+train_seeds = [0, 1]
+heldout_seeds = [100, 101, 102]
+
+[params.L2]
+lower = 8.0e4
+upper = 9.6e6
+
+[params.lam]
+lower = 5.0e-4
+upper = 0.2
+
+[params.R]
+lower = 2.0e4
+upper = 1.0e12
+
+[params.k_b]
+lower = 0.2
+upper = 4.0
+
+[params.k_f]
+lower = 0.0
+upper = 1.5
+
+[params.delta_h]
+lower = 0.01
+upper = 0.5
+
+[params.Q]
+lower = 1.0
+upper = 100.0
+
+[optimizer]
+method = "two-stage"
+global_evals = 36
+popsize = 6
+ipopt_iter = 4
+seed = 3
+"""
+
+
+@pytest.fixture(scope="module")
+def model():
+    return load_model()
+
+
+@pytest.fixture(scope="module")
+def spec(tmp_path_factory) -> object:
+    p = tmp_path_factory.mktemp("spec") / "spec.toml"
+    p.write_text(SPEC)
+    return load_tuning_spec(p)
+
+
+def _objective(spec, model, seeds=None):
+    return TuningObjective(spec, [load_scenario("v15-a6")], model, load_gains(), seeds=seeds)
+
+
+def test_gradient_matches_central_differences(spec, model):
+    """All seven tuned parameters (L2, lam, R, k_b, k_f, delta_h, Q) at once, smoothed switch.
+
+    Reference: Richardson-extrapolated central differences of the same smoothed objective
+    (steps 1e-3 and 5e-4 in the unit box, truncation error O(h^4)); smaller steps drown in
+    the simulation's roundoff (about 1e-11 arcsec on the objective). The default gains sit
+    away from the switch's discontinuities.
+    """
+    obj = _objective(spec, model)
+    u0 = obj.start()
+    eps = spec.optimizer.smooth_eps
+    F, J = obj.value_and_jacobian(u0, eps)
+    assert np.isfinite(F).all()
+
+    def central(j: int, h: float) -> float:
+        up, um = u0.copy(), u0.copy()
+        up[j] += h
+        um[j] -= h
+        return (obj.value_and_jacobian(up, eps)[0][0] - obj.value_and_jacobian(um, eps)[0][0]) / (
+            2 * h
+        )
+
+    for j, name in enumerate(spec.names):
+        fd = (4 * central(j, 5e-4) - central(j, 1e-3)) / 3
+        assert abs(J[0, j] - fd) <= 1e-4 * abs(fd), (name, J[0, j], fd)
+
+
+def test_tuning_improves_heldout_rms(spec, model):
+    """A reduced tuning problem beats the shipped default gain set on unseen wind."""
+    small = dataclasses.replace(spec, params=spec.params[:2])  # L2 and lam only
+    obj = _objective(small, model)
+    held = _objective(small, model, seeds=small.heldout_seeds)
+    res = tune(obj, held)
+    base, tuned = res.baseline_heldout, res.heldout
+    # Default gain set: 1.1 to 1.5 arcsec held-out on v15-a6 (see results/gains/summary.md).
+    assert 0.8 < base < 2.0
+    assert tuned < 0.9 * base, (tuned, base)
+    assert res.objective <= res.baseline_objective
+
+
+def test_export_round_trip_bit_exact(spec, model, tmp_path):
+    small = dataclasses.replace(
+        spec,
+        params=spec.params[:2],
+        optimizer=dataclasses.replace(spec.optimizer, global_evals=12, ipopt_iter=2),
+    )
+    res, path = run_job(
+        TuneJob("v15-a6", [load_scenario("v15-a6")]),
+        small,
+        model,
+        load_gains(),
+        tmp_path,
+        show_progress=False,
+    )
+    gs = load_gainset(path, model)
+    assert gs.controller == "p+lqrdob"
+    out = simulate(
+        setup_controller(gs.controller, gs.gains, gs.hinf),
+        load_scenario("v15-a6"),
+        model,
+        gs.train_seeds(),
+    )
+    assert [s.rms_arcsec for s in out.scores] == gs.recorded("v15-a6")  # to the last bit
+    assert [s.rms_arcsec for s in out.scores] == res.train_rms["v15-a6"]
+
+
+def test_gainset_refuses_other_model(spec, model, tmp_path):
+    small = dataclasses.replace(
+        spec,
+        params=spec.params[:1],
+        optimizer=dataclasses.replace(spec.optimizer, method="ipopt", ipopt_iter=1),
+    )
+    _, path = run_job(
+        TuneJob("v15-a6", [load_scenario("v15-a6")]),
+        small,
+        model,
+        load_gains(),
+        tmp_path,
+        show_progress=False,
+    )
+    other = model.replace(plant=model.plant.replace(J_A=170000.0))
+    with pytest.raises(ConfigError, match="provenance.model_hash.*--force"):
+        load_gainset(path, other)
+    assert load_gainset(path, other, force=True).gains.L2 > 0
+
+
+class _Stop(Exception):
+    pass
+
+
+def test_resume_equals_uninterrupted(spec, model, tmp_path):
+    small = dataclasses.replace(spec, params=spec.params[:3])
+    full = tune(_objective(small, model), _objective(small, model, small.heldout_seeds))
+
+    ck = tmp_path / "run.ckpt"
+    calls = {"n": 0}
+
+    def interrupt(info):
+        calls["n"] += 1
+        if info["stage"] == "cma" and calls["n"] == 3:
+            raise _Stop
+
+    with pytest.raises(_Stop):
+        tune(
+            _objective(small, model),
+            _objective(small, model, small.heldout_seeds),
+            checkpoint=ck,
+            progress=interrupt,
+        )
+    assert ck.exists()
+    resumed = tune(
+        _objective(small, model),
+        _objective(small, model, small.heldout_seeds),
+        checkpoint=ck,
+        resume=True,
+    )
+    assert resumed.gains == full.gains
+    assert resumed.objective == full.objective
+    assert not ck.exists()
+
+
+@pytest.mark.parametrize(
+    ("edit", "field", "hint"),
+    [
+        (("[params.L2]", "[params.L3]"), "params.L3", "unknown parameter"),
+        (
+            ("lower = 8.0e4\nupper = 9.6e6", "lower = 9.6e6\nupper = 8.0e4"),
+            "params.L2.upper",
+            "bounds reversed",
+        ),
+        (("lower = 5.0e-4", "lower = -5.0e-4"), "params.lam.lower", "negative time constant"),
+        (("train_seeds = [0, 1]", "train_seeds = [0, 100]"), "tune.heldout_seeds", "shares"),
+        (('method = "two-stage"', 'method = "newton"'), "optimizer.method", "one of"),
+    ],
+)
+def test_bad_spec_names_the_field(tmp_path: Path, edit, field, hint):
+    old, new = edit
+    assert old in SPEC
+    p = tmp_path / "bad.toml"
+    p.write_text(SPEC.replace(old, new))
+    with pytest.raises(ConfigError) as err:
+        load_tuning_spec(p)
+    msg = str(err.value)
+    assert str(p) in msg and f"'{field}'" in msg and hint in msg and "Fix:" in msg
