@@ -33,15 +33,17 @@ C_NAMES = (
     "K_r",
     "bumpless",
     "U_COM",
-    "sat_on",
-    "mode_override",
     "J_A",
     "D1",
     "K_RDC",
     "N",
 )
 """Entries of the scalar parameter vector ``c`` (units: rad, V/deg, 1, 1, deg, deg, deg,
-N m/rad, N m s/rad, s, V/(N m), flag, V, flag, -1/0/1, kg m^2, N m s/rad, N m/rad, 1)."""
+N m/rad, N m s/rad, s, V/(N m), flag, V, kg m^2, N m s/rad, N m/rad, 1)."""
+
+VARIANTS = ("exact", "smooth", "linear")
+"""Step variants: the exact switch and saturation (simulation); the sigmoid switch
+(gradients); fine tracking forced and saturation off (the linearised tracking loop)."""
 CI = {n: i for i, n in enumerate(C_NAMES)}
 
 Y_NAMES = ("theta_A", "u_c", "fine", "sat", "d_hat", "T_do", "u_d", "u_b")
@@ -220,8 +222,6 @@ def loop_inputs(
         "K_r": lq.K_r,
         "bumpless": float(gains.bumpless),
         "U_COM": (true_plant or model.plant).U_COM,
-        "sat_on": 1.0,
-        "mode_override": -1.0,
         "J_A": nom.J_A,
         "D1": nom.D1,
         "K_RDC": nom.K_RDC,
@@ -268,7 +268,7 @@ def _symbols(structure: LoopStructure) -> dict[str, ca.SX]:
     return {n: ca.SX.sym(n, *shapes[n]) for n in MAT_NAMES}
 
 
-def step_expr(structure: LoopStructure, s, Td, m: dict, c, dt: float):
+def step_expr(structure: LoopStructure, s, Td, m: dict, c, dt: float, variant: str = "exact"):
     """Symbolic one-step update of the closed loop.
 
     Parameters
@@ -284,12 +284,16 @@ def step_expr(structure: LoopStructure, s, Td, m: dict, c, dt: float):
         Scalar parameters (see :data:`C_NAMES`).
     dt : float
         Step, s.
+    variant : str
+        One of :data:`VARIANTS`.
 
     Returns
     -------
     s_next, y
         Next state and the outputs named in :data:`Y_NAMES`.
     """
+    if variant not in VARIANTS:
+        raise ValueError(f"variant must be one of {VARIANTS}")
     nk = structure.nk
     x = s[0:7]
     xk = s[7 : 7 + nk]
@@ -328,17 +332,15 @@ def step_expr(structure: LoopStructure, s, Td, m: dict, c, dt: float):
 
     if structure.csp:
         u_fine = C["k_b"] * u_b + C["k_f"] * u_d
-        u_raw, w = csp_block(
-            e_deg, mode, u_p, u_fine, C["delta_h"], C["hysteresis"], C["smooth_eps"]
-        )
-        ov = C["mode_override"]
-        w = ca.if_else(ov >= 0, ov, w)
-        u_raw = w * u_fine + (1 - w) * u_p
+        if variant == "linear":
+            u_raw, w = u_fine, ca.SX(1)
+        else:
+            eps = C["smooth_eps"] if variant == "smooth" else None
+            u_raw, w = csp_block(e_deg, mode, u_p, u_fine, C["delta_h"], C["hysteresis"], eps)
     else:
         u_raw, w = u_p, ca.SX(1)
     U = C["U_COM"]
-    u_sat = ca.fmin(ca.fmax(u_raw, -U), U)
-    u_c = ca.if_else(C["sat_on"] > 0, u_sat, u_raw)
+    u_c = u_raw if variant == "linear" else ca.fmin(ca.fmax(u_raw, -U), U)
     sat = ca.if_else(ca.fabs(u_raw) > U, 1.0, 0.0)
     xk_next = w * xk_run + (1 - w) * xk_reset if structure.feedback == "ss" else xk
     x_next = m["Ad"] @ x + m["Bu"] * u_c + m["Bw"] * Td
@@ -347,18 +349,18 @@ def step_expr(structure: LoopStructure, s, Td, m: dict, c, dt: float):
     return s_next, y
 
 
-def step_function(structure: LoopStructure, dt: float) -> ca.Function:
+def step_function(structure: LoopStructure, dt: float, variant: str = "exact") -> ca.Function:
     """``step(s, Td, *mats, c) -> (s_next, y)`` as an SX Function."""
     s = ca.SX.sym("s", structure.n_state)
     Td = ca.SX.sym("Td")
     m = _symbols(structure)
     c = ca.SX.sym("c", len(C_NAMES))
-    s_next, y = step_expr(structure, s, Td, m, c, dt)
+    s_next, y = step_expr(structure, s, Td, m, c, dt, variant)
     return ca.Function("lct_step", [s, Td, *[m[n] for n in MAT_NAMES], c], [s_next, y])
 
 
 def block_function(structure: LoopStructure, dt: float, M: int) -> ca.Function:
-    """M steps unrolled: ``block(s, W[1xM], *mats, c) -> (s_next, Y[ny x M])``.
+    """M exact steps unrolled: ``block(s, W[1xM], *mats, c) -> (s_next, Y[ny x M])``.
 
     Unrolling a short block in SX and accumulating blocks keeps the parameters from being
     copied once per step.
@@ -370,9 +372,29 @@ def block_function(structure: LoopStructure, dt: float, M: int) -> ca.Function:
     ys = []
     sk = s
     for k in range(M):
-        sk, yk = step_expr(structure, sk, W[k], m, c, dt)
+        sk, yk = step_expr(structure, sk, W[k], m, c, dt, "exact")
         ys.append(yk)
     return ca.Function("lct_block", [s, W, *[m[n] for n in MAT_NAMES], c], [sk, ca.horzcat(*ys)])
+
+
+def objective_block_function(structure: LoopStructure, dt: float, M: int) -> ca.Function:
+    """M smoothed steps accumulating the window-weighted squared error.
+
+    ``oblock(s, W[1xM], win[1xM], *mats, c) -> (s_next, sum_k win_k e_k^2)`` with e in
+    arcsec; no per-step outputs, so the reverse sweep carries one scalar per block.
+    """
+    s = ca.SX.sym("s", structure.n_state)
+    W = ca.SX.sym("W", 1, M)
+    win = ca.SX.sym("win", 1, M)
+    m = _symbols(structure)
+    c = ca.SX.sym("c", len(C_NAMES))
+    acc = ca.SX(0)
+    sk = s
+    for k in range(M):
+        sk, yk = step_expr(structure, sk, W[k], m, c, dt, "smooth")
+        e = (c[CI["r"]] - yk[YI["theta_A"]]) * RAD2ARCSEC
+        acc += win[k] * e * e
+    return ca.Function("lct_oblock", [s, W, win, *[m[n] for n in MAT_NAMES], c], [sk, acc])
 
 
 def block_length(n_steps: int, target: int = 20) -> int:
@@ -389,9 +411,10 @@ def horizon_functions(structure: LoopStructure, dt: float, n_steps: int) -> list
     Returns
     -------
     list of casadi.Function
-        ``lct_sim(s0, W[1xN], *mats, c) -> (Y[ny x N], s_N)`` and
-        ``lct_obj(s0, W, *mats, c, win[1xN]) -> (J, dJ/dc, dJ/dK1)`` where J is the
-        window-weighted mean square of e in arcsec^2.
+        ``lct_sim(s0, W[1xN], *mats, c) -> (Y[ny x N], s_N)`` with the exact switch, and
+        ``lct_obj(s0, W, *mats, c, win[1xN]) -> (J, dJ/dc, dJ/dK1)`` with the smoothed
+        switch, where J is the window-weighted mean square of e in arcsec^2 and both
+        gradients come from one reverse sweep.
     """
     M = block_length(n_steps)
     blk = block_function(structure, dt, M)
@@ -405,13 +428,17 @@ def horizon_functions(structure: LoopStructure, dt: float, n_steps: int) -> list
     sim = ca.Function(
         "lct_sim", [s0, W, *mats, c], [Y, S[:, -1]], ["s0", "W", *MAT_NAMES, "c"], ["Y", "s_end"]
     )
-    e_as = (c[CI["r"]] - Y[YI["theta_A"], :]) * RAD2ARCSEC
-    J = ca.sum2(win * e_as * e_as) / ca.sum2(win)
-    K1 = mats[MAT_NAMES.index("K1")]
+    oblk = objective_block_function(structure, dt, M)
+    oacc = oblk.mapaccum("lct_oacc", n_steps // M)
+    _, parts = oacc(s0, W, win, *mats, c)
+    J = ca.sum2(parts) / ca.sum2(win)
+    ins = [s0, W, *mats, c, win]
+    fJ = ca.Function("lct_J", ins, [J])
+    adj = fJ.reverse(1)(*ins, J, 1.0)
     obj = ca.Function(
         "lct_obj",
-        [s0, W, *mats, c, win],
-        [J, ca.gradient(J, c), ca.gradient(J, K1)],
+        ins,
+        [J, adj[2 + len(MAT_NAMES)], adj[2 + MAT_NAMES.index("K1")]],
         ["s0", "W", *MAT_NAMES, "c", "win"],
         ["J", "dJ_dc", "dJ_dK1"],
     )

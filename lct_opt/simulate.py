@@ -186,13 +186,19 @@ def _functions(structure: LoopStructure, dt: float, n_steps: int, compile: bool)
     )
 
 
-def linear_spectral_radius(structure: LoopStructure, inputs: LoopInputs, dt: float) -> float:
-    """Spectral radius of the fine-tracking loop linearised (saturation off)."""
-    f = step_function(structure, dt)
-    lin = inputs.with_c(mode_override=1.0 if structure.csp else -1.0, sat_on=0.0)
+@lru_cache(maxsize=32)
+def _linear_jacobian(structure: LoopStructure, dt: float) -> ca.Function:
+    """d s_next / d s of the linearised tracking loop, as a function of the loop's inputs."""
+    f = step_function(structure, dt, "linear")
     s = ca.SX.sym("s", structure.n_state)
-    J = ca.jacobian(f(s, 0.0, *lin.args())[0], s)
-    A = np.array(ca.Function("lct_lin", [s], [J])(np.zeros(structure.n_state)))
+    ins = f.sx_in()[2:]
+    J = ca.jacobian(f(s, 0.0, *ins)[0], s)
+    return ca.Function("lct_lin", [s, *ins], [J])
+
+
+def linear_spectral_radius(structure: LoopStructure, inputs: LoopInputs, dt: float) -> float:
+    """Spectral radius of the fine-tracking loop linearised (switch held, saturation off)."""
+    A = np.array(_linear_jacobian(structure, dt)(np.zeros(structure.n_state), *inputs.args()))
     idx = structure.active_states()
     return float(np.max(np.abs(np.linalg.eigvals(A[np.ix_(idx, idx)]))))
 
@@ -239,6 +245,9 @@ class Simulator:
 
     def objective(self, inputs: LoopInputs, T_d: np.ndarray, window: tuple[float, float]):
         """Mean square error over the window (arcsec^2) and its gradients (w.r.t. c and K1)."""
+        if not inputs.c[CI["smooth_eps"]] > 0:
+            raise ValueError("the gradient needs a smoothed switch: build the inputs with "
+                             "smooth_eps > 0 (deg)")
         W = np.asarray(T_d, dtype=float).reshape(1, self.n_steps)
         J, dc, dK1 = self._obj(inputs.s0, W, *inputs.args(), self.window_weights(window))
         return float(J.ravel()[0]), dc.ravel(), dK1.ravel()

@@ -10,12 +10,12 @@ def sigmoid(x):
     return 0.5 * (1 + ca.tanh(0.5 * x))
 
 
-def csp_block(e_deg, mode, u_p, u_fine, delta_h, hysteresis, smooth_eps):
+def csp_block(e_deg, mode, u_p, u_fine, delta_h, hysteresis, smooth_eps=None):
     r"""Blend the transient and fine-tracking commands.
 
-    Exact (``smooth_eps == 0``): fine tracking when |e| <= delta_h, or, once in fine
+    Exact (``smooth_eps is None``): fine tracking when |e| <= delta_h, or, once in fine
     tracking, while |e| <= delta_h + hysteresis; Eq. 34 when hysteresis = 0.
-    Smoothed (``smooth_eps > 0``): the indicator becomes
+    Smoothed (``smooth_eps`` given): the indicator becomes
     :math:`\sigma((\Delta_h + b m - |e|_\epsilon)/\epsilon)` with
     :math:`|e|_\epsilon = \sqrt{e^2 + \epsilon^2}`, used only for gradients.
 
@@ -29,8 +29,8 @@ def csp_block(e_deg, mode, u_p, u_fine, delta_h, hysteresis, smooth_eps):
         Transient (P) and fine (k_b u_b + k_f u_d) commands, V.
     delta_h, hysteresis : casadi.SX or float
         Threshold and band, deg.
-    smooth_eps : casadi.SX or float
-        Sigmoid width, deg; 0 for the exact switch.
+    smooth_eps : casadi.SX or float, optional
+        Sigmoid width, deg (> 0); None for the exact switch.
 
     Returns
     -------
@@ -38,8 +38,8 @@ def csp_block(e_deg, mode, u_p, u_fine, delta_h, hysteresis, smooth_eps):
         Blended command (V) and the fine-tracking weight w (the next mode).
     """
     thr = delta_h + hysteresis * mode
-    exact = ca.if_else(ca.fabs(e_deg) <= thr, 1.0, 0.0)
-    eps = ca.fmax(smooth_eps, 1e-300)
-    smooth = sigmoid((thr - ca.sqrt(e_deg * e_deg + eps * eps)) / eps)
-    w = ca.if_else(smooth_eps > 0, smooth, exact)
+    if smooth_eps is None:
+        w = ca.if_else(ca.fabs(e_deg) <= thr, 1.0, 0.0)
+    else:
+        w = sigmoid((thr - ca.sqrt(e_deg * e_deg + smooth_eps * smooth_eps)) / smooth_eps)
     return w * u_fine + (1 - w) * u_p, w

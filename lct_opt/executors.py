@@ -1,0 +1,146 @@
+"""Executors for batches of independent work: serial, a local process pool, or Dask.
+
+Owns where work runs, not what it computes. Every executor returns results in the order of
+the inputs, so the same work gives the same numbers whichever runs it. Dask is an optional
+extra (``pip install -e .[dask]``), imported only when asked for.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from typing import Any
+
+from .errors import LctOptError
+
+EXECUTORS = ("serial", "local", "dask")
+
+
+class MissingExtraError(LctOptError, ImportError):
+    """An optional dependency is not installed; the message names the extra."""
+
+
+@dataclass(frozen=True)
+class ExecutorOptions:
+    """Where to run.
+
+    Attributes
+    ----------
+    kind : str
+        ``"serial"``, ``"local"`` (process pool, the default) or ``"dask"``.
+    workers : int
+        Worker processes (0: one per core).
+    cluster : str or None
+        Dask scheduler address (``tcp://host:8786``); None starts a LocalCluster bound to
+        loopback.
+    """
+
+    kind: str = "local"
+    workers: int = 0
+    cluster: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.kind not in EXECUTORS:
+            raise ValueError(f"executor must be one of {EXECUTORS}, got {self.kind!r}")
+        if self.workers < 0:
+            raise ValueError("workers must be >= 0")
+
+    @property
+    def n_workers(self) -> int:
+        return self.workers or (os.cpu_count() or 1)
+
+
+class Executor:
+    """Maps a picklable function over items; results in input order."""
+
+    kind = "serial"
+
+    def map(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> list[Any]:
+        return list(self.imap(fn, items))
+
+    def imap(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> Iterator[Any]:
+        """Yield results in input order as they become available."""
+        for it in items:
+            yield fn(it)
+
+    def close(self) -> None:
+        pass
+
+    def __enter__(self) -> Executor:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+class LocalExecutor(Executor):
+    """A process pool on this machine (spawned workers: no inherited state)."""
+
+    kind = "local"
+
+    def __init__(self, workers: int) -> None:
+        import multiprocessing
+
+        self._pool = ProcessPoolExecutor(
+            max_workers=workers, mp_context=multiprocessing.get_context("spawn")
+        )
+
+    def imap(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> Iterator[Any]:
+        futures = [self._pool.submit(fn, it) for it in items]
+        for f in futures:
+            yield f.result()
+
+    def close(self) -> None:
+        self._pool.shutdown(wait=True, cancel_futures=True)
+
+
+class DaskExecutor(Executor):
+    """Dask distributed: an existing scheduler, or a LocalCluster on loopback.
+
+    Tasks are retried on another worker if one dies (``retries``), so a lost worker does
+    not lose the work; results are gathered in input order.
+    """
+
+    kind = "dask"
+
+    def __init__(self, workers: int, cluster: str | None = None, retries: int = 3) -> None:
+        try:
+            from dask.distributed import Client, LocalCluster
+        except ImportError as exc:  # pragma: no cover - depends on the environment
+            raise MissingExtraError(
+                "the dask executor needs the optional extra: pip install -e '.[dask]'"
+            ) from exc
+        self._cluster = None
+        if cluster is None:
+            self._cluster = LocalCluster(
+                n_workers=workers,
+                threads_per_worker=1,
+                processes=True,
+                host="127.0.0.1",
+                dashboard_address=None,
+            )
+            self.client = Client(self._cluster)
+        else:
+            self.client = Client(cluster)
+        self.retries = retries
+
+    def imap(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> Iterator[Any]:
+        futures = self.client.map(fn, list(items), pure=False, retries=self.retries)
+        for f in futures:
+            yield f.result()
+
+    def close(self) -> None:
+        self.client.close()
+        if self._cluster is not None:
+            self._cluster.close()
+
+
+def make_executor(options: ExecutorOptions) -> Executor:
+    """The executor ``options`` asks for."""
+    if options.kind == "serial":
+        return Executor()
+    if options.kind == "local":
+        return LocalExecutor(options.n_workers)
+    return DaskExecutor(options.n_workers, options.cluster)
