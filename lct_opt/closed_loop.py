@@ -268,38 +268,42 @@ def _symbols(structure: LoopStructure) -> dict[str, ca.SX]:
     return {n: ca.SX.sym(n, *shapes[n]) for n in MAT_NAMES}
 
 
-def step_expr(structure: LoopStructure, s, Td, m: dict, c, dt: float, variant: str = "exact"):
-    """Symbolic one-step update of the closed loop.
+MEAS_NAMES = ("theta_A", "omega_A", "theta_m")
+"""Measurements the controller uses: antenna angle (rad) and rate (rad/s), motor angle (rad)."""
+
+
+def controller_step_expr(
+    structure: LoopStructure, cs, meas, m: dict, c, dt: float, variant: str = "exact"
+):
+    """Symbolic one step of the DOB-CPC controller alone.
 
     Parameters
     ----------
     structure : LoopStructure
-    s : casadi.SX
-        Stacked state [x(7), xK(nk), z, T_do, xg(3), mode].
-    Td : casadi.SX
-        Wind torque held over the step, N m.
+    cs : casadi.SX
+        Controller state [xK(nk), z, T_do, xg(3), mode], length ``structure.n_state - 7``.
+    meas : casadi.SX
+        Measurements named in :data:`MEAS_NAMES`.
     m : dict
-        Symbolic matrices (see :data:`MAT_NAMES`).
+        Symbolic matrices (see :data:`MAT_NAMES`; the plant's are not used here).
     c : casadi.SX
-        Scalar parameters (see :data:`C_NAMES`).
+        Scalar parameters (see :data:`C_NAMES`); the reference is ``c[CI["r"]]``.
     dt : float
-        Step, s.
+        Controller step, s.
     variant : str
         One of :data:`VARIANTS`.
 
     Returns
     -------
-    s_next, y
-        Next state and the outputs named in :data:`Y_NAMES`.
+    u_c, cs_next, y
+        Command (V), next controller state, and the outputs named in :data:`Y_NAMES`.
     """
     if variant not in VARIANTS:
         raise ValueError(f"variant must be one of {VARIANTS}")
     nk = structure.nk
-    x = s[0:7]
-    xk = s[7 : 7 + nk]
-    i = 7 + nk
-    z, T_do, xg, mode = s[i], s[i + 1], s[i + 2 : i + 5], s[i + 5]
-    theta_m, theta_A, omega_A = x[2], x[5], x[6]
+    xk = cs[0:nk]
+    z, T_do, xg, mode = cs[nk], cs[nk + 1], cs[nk + 2 : nk + 5], cs[nk + 5]
+    theta_A, omega_A, theta_m = meas[0], meas[1], meas[2]
     C = {n: c[CI[n]] for n in C_NAMES}
     e_deg = (C["r"] - theta_A) * RAD2DEG
     u_p = p_block(e_deg, C["K_p"])
@@ -343,10 +347,34 @@ def step_expr(structure: LoopStructure, s, Td, m: dict, c, dt: float, variant: s
     u_c = u_raw if variant == "linear" else ca.fmin(ca.fmax(u_raw, -U), U)
     sat = ca.if_else(ca.fabs(u_raw) > U, 1.0, 0.0)
     xk_next = w * xk_run + (1 - w) * xk_reset if structure.feedback == "ss" else xk
-    x_next = m["Ad"] @ x + m["Bu"] * u_c + m["Bw"] * Td
-    s_next = ca.vertcat(x_next, xk_next, z_next, T_do_next, xg_next, w)
+    cs_next = ca.vertcat(xk_next, z_next, T_do_next, xg_next, w)
     y = ca.vertcat(theta_A, u_c, w, sat, d_hat, T_do_now, u_d, u_b)
-    return s_next, y
+    return u_c, cs_next, y
+
+
+def step_expr(structure: LoopStructure, s, Td, m: dict, c, dt: float, variant: str = "exact"):
+    """Symbolic one-step update of the closed loop: controller, then the plant's ZOH step.
+
+    Parameters
+    ----------
+    structure : LoopStructure
+    s : casadi.SX
+        Stacked state [x(7), controller state] (see :func:`controller_step_expr`).
+    Td : casadi.SX
+        Wind torque held over the step, N m.
+    m, c, dt, variant
+        As for :func:`controller_step_expr`; ``m`` also holds the plant's Ad, Bu, Bw.
+
+    Returns
+    -------
+    s_next, y
+        Next state and the outputs named in :data:`Y_NAMES`.
+    """
+    x = s[0:7]
+    meas = ca.vertcat(x[5], x[6], x[2])
+    u_c, cs_next, y = controller_step_expr(structure, s[7:], meas, m, c, dt, variant)
+    x_next = m["Ad"] @ x + m["Bu"] * u_c + m["Bw"] * Td
+    return ca.vertcat(x_next, cs_next), y
 
 
 def step_function(structure: LoopStructure, dt: float, variant: str = "exact") -> ca.Function:
