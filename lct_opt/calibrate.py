@@ -48,9 +48,11 @@ class CalibrationResult:
         Max |achieved/target - 1| over the targets.
     controller : str
     seeds : list of int
-    ratio_reachable : bool
-        Whether the target ratio RMS(20,10)/RMS(15,6) lies in the L_u search range.
+    converged : bool
+        Whether both targets were met to 0.1 %.
     wall_s : float
+    gains : dict
+        Gain set used per target case (tuned inside the fit when asked).
     """
 
     k_T: float
@@ -62,8 +64,9 @@ class CalibrationResult:
     residual: float
     controller: str
     seeds: list[int]
-    ratio_reachable: bool
+    converged: bool
     wall_s: float
+    gains: dict = dataclasses.field(default_factory=dict)
 
     def to_toml(self, model: ModelData) -> str:
         ach = ", ".join(f'"{k}" = {v:.6f}' for k, v in self.achieved.items())
@@ -83,7 +86,20 @@ class CalibrationResult:
             f"achieved_arcsec = {{ {ach} }}\n"
             f"max_relative_residual = {self.residual:.3e}\n"
             f'base_model_hash = "{model.hash}"\n'
+            + "".join(
+                f"\n[provenance.gains.{n!r}]\n".replace("'", '"')
+                + "".join(f"{k} = {_toml_value(v)}\n" for k, v in g.items() if v is not None)
+                for n, g in self.gains.items()
+            )
         )
+
+
+def _toml_value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return f'"{v}"'
+    return repr(float(v))
 
 
 def _rms(
@@ -108,6 +124,41 @@ def _rms(
     return out
 
 
+def _fit_constants(
+    model: ModelData,
+    controller: str,
+    gains: dict[str, GainSet],
+    seeds: list[int],
+    hinf,
+    k0: float,
+    L0: float,
+    L_u_range: tuple[float, float],
+) -> tuple[float, float, dict[str, float]]:
+    """Least squares on log(achieved/target) over (log k_T, log L_u), within bounds."""
+    names = list(PAPER_TARGETS)
+    targets = np.array([PAPER_TARGETS[n] for n in names])
+
+    def resid(z: np.ndarray) -> np.ndarray:
+        try:
+            r = _rms(model, math.exp(z[0]), math.exp(z[1]), controller, gains, seeds, hinf)
+        except RuntimeError:
+            return np.full(len(names), 10.0)
+        return np.log(np.array([r[n] for n in names]) / targets)
+
+    # Start: level from k_T (RMS scales with k_T in the linear regime) at the given L_u.
+    r0 = _rms(model, k0, L0, controller, gains, seeds, hinf)
+    level = float(np.mean(np.log(np.array([r0[n] for n in names]) / targets)))
+    z0 = np.array([math.log(k0) - level, math.log(L0)])
+    lo = [math.log(k0) - math.log(1e3), math.log(L_u_range[0])]
+    hi = [math.log(k0) + math.log(1e3), math.log(L_u_range[1])]
+    z0 = np.clip(z0, np.array(lo) + 1e-9, np.array(hi) - 1e-9)
+    sol = scipy.optimize.least_squares(
+        resid, z0, bounds=(lo, hi), diff_step=1e-3, xtol=1e-10, ftol=1e-10, max_nfev=60
+    )
+    k_T, L_u = math.exp(sol.x[0]), math.exp(sol.x[1])
+    return k_T, L_u, _rms(model, k_T, L_u, controller, gains, seeds, hinf)
+
+
 def calibrate(
     model: ModelData,
     controller: str = "hinf+lqrdob",
@@ -116,67 +167,68 @@ def calibrate(
     hinf=None,
     L_u_range: tuple[float, float] = (100.0, 5000.0),
     gains_per_scenario: dict[str, GainSet] | None = None,
+    tune_spec=None,
+    rounds: int = 2,
 ) -> CalibrationResult:
     """Fit k_T and L_u to the paper's two published RMS values.
 
-    The ratio RMS(20, 10)/RMS(15, 6) does not depend on k_T in the linear fine-tracking
-    regime (all torque scales with k_T), so L_u is found first by a bracketed root search on
-    the ratio, then k_T by a secant search on the level. ``model`` must be uncalibrated.
-    Unless ``gains_per_scenario`` is given, each target case uses the base gain set with the
-    paper's own lambda for that case (:data:`PAPER_LAMBDA`). The L_u range is that of the
-    Davenport filter fit.
+    A bounded least-squares fit of log(RMS/target) at both cases over (log k_T, log L_u);
+    in the linear fine-tracking regime the level follows k_T and the ratio
+    RMS(20, 10)/RMS(15, 6) follows L_u, so the two are well separated. ``model`` must be
+    uncalibrated. Unless ``gains_per_scenario`` is given, each target case uses the base gain
+    set with the paper's own lambda for that case (:data:`PAPER_LAMBDA`). The L_u range is
+    that of the Davenport filter fit.
+
+    With ``tune_spec`` (a TuningSpec), the DOB-CPC parameters are tuned inside the fit, as
+    the paper tuned them case by case: each round tunes both target cases at the current
+    constants, then refits the constants with those gains.
     """
     t0 = time.perf_counter()
     base = gains or GainSet()
-    gains = (
+    per = (
         {n: base.replace(lam=PAPER_LAMBDA[n]) for n in PAPER_TARGETS}
-        if (gains_per_scenario is None)
-        else gains_per_scenario
+        if gains_per_scenario is None
+        else dict(gains_per_scenario)
     )
     seeds = list(range(8)) if seeds is None else list(seeds)
-    (sa, ta), (sb, tb) = PAPER_TARGETS.items()
-    target_ratio = tb / ta
-    k0 = model.wind.k_T_physical
-
-    def log_ratio_err(logL: float) -> float:
-        r = _rms(model, k0, math.exp(logL), controller, gains, seeds, hinf)
-        return math.log(r[sb] / r[sa]) - math.log(target_ratio)
-
-    lo, hi = math.log(L_u_range[0]), math.log(L_u_range[1])
-    grid = np.linspace(lo, hi, 9)
-    errs = [log_ratio_err(x) for x in grid]
-    reachable = False
-    best = grid[int(np.argmin(np.abs(errs)))]
-    for i in range(len(grid) - 1):
-        if errs[i] == 0 or errs[i] * errs[i + 1] < 0:
-            best = scipy.optimize.brentq(log_ratio_err, grid[i], grid[i + 1], xtol=1e-4)
-            reachable = True
-            break
-    L_u = math.exp(best)
-
-    def level_err(logk: float) -> float:
-        r = _rms(model, math.exp(logk), L_u, controller, gains, seeds, hinf)
-        return math.log(r[sa] * r[sb]) - math.log(ta * tb)
-
-    r0 = _rms(model, k0, L_u, controller, gains, seeds, hinf)
-    logk = math.log(k0) - 0.5 * math.log(r0[sa] * r0[sb] / (ta * tb))
-    logk = scipy.optimize.newton(level_err, logk, tol=1e-6, maxiter=20)
-    k_T = math.exp(logk)
-    ach = _rms(model, k_T, L_u, controller, gains, seeds, hinf)
+    k_T, L_u = model.wind.k_T_physical, model.wind.L_u
+    n_rounds = rounds if tune_spec is not None else 1
+    for _ in range(n_rounds):
+        if tune_spec is not None:
+            per = _tune_targets(model, k_T, L_u, per, tune_spec, hinf)
+        k_T, L_u, ach = _fit_constants(model, controller, per, seeds, hinf, k_T, L_u, L_u_range)
     resid = max(abs(ach[n] / PAPER_TARGETS[n] - 1) for n in PAPER_TARGETS)
     return CalibrationResult(
         k_T,
         L_u,
-        k0,
+        model.wind.k_T_physical,
         model.wind.L_u,
         dict(PAPER_TARGETS),
         ach,
         resid,
         controller,
         seeds,
-        reachable,
+        resid < 1e-3,
         time.perf_counter() - t0,
+        {n: g.as_dict() for n, g in per.items()},
     )
+
+
+def _tune_targets(
+    model: ModelData, k_T: float, L_u: float, start: dict[str, GainSet], spec, hinf
+) -> dict[str, GainSet]:
+    from .objective import TuningObjective
+    from .tune import tune
+
+    wind = dataclasses.replace(model.wind, k_T_override=k_T, L_u=L_u)
+    m = model.replace(wind=wind)
+    out = {}
+    for name in PAPER_TARGETS:
+        sc = [load_scenario(name)]
+        obj = TuningObjective(spec, sc, m, start[name], hinf)
+        held = TuningObjective(spec, sc, m, start[name], hinf, seeds=spec.heldout_seeds)
+        out[name] = tune(obj, held).gains
+    return out
 
 
 def write_calibration(

@@ -176,18 +176,24 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     from .calibrate import calibrate, write_calibration
     from .gains import load_gains
     from .params import load_model
+    from .tuning_spec import load_tuning_spec
 
     model = load_model(args.model, calibration=False)
+    spec = load_tuning_spec(args.spec) if args.tune else None
     res = calibrate(
-        model, args.controller, load_gains(args.gains), list(range(args.seeds)), hinf=args.hinf
+        model,
+        args.controller,
+        load_gains(args.gains),
+        list(range(args.seeds)),
+        hinf=args.hinf,
+        tune_spec=spec,
+        rounds=args.rounds,
     )
-    path = (
-        None
-        if args.dry_run
-        else write_calibration(res, model, args.out)
-        if args.out
-        else (write_calibration(res, model))
-    )
+    path = None
+    if not args.dry_run:
+        path = (
+            write_calibration(res, model, args.out) if args.out else write_calibration(res, model)
+        )
     d = {k: getattr(res, k) for k in res.__dataclass_fields__}
     d["written"] = None if path is None else str(path)
     lines = [
@@ -197,12 +203,87 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     for n, tgt in res.targets.items():
         lines.append(f"  {n}: {res.achieved[n]:.4f} arcsec (paper {tgt:.4f})")
     lines.append(
-        f"max relative residual {res.residual:.2e}; ratio reachable: "
-        f"{res.ratio_reachable}; {res.wall_s:.1f} s"
+        f"max relative residual {res.residual:.2e}; converged: {res.converged}; {res.wall_s:.1f} s"
     )
+    if spec is not None:
+        lines.append(f"DOB-CPC gains tuned inside the fit ({args.rounds} rounds, spec {spec.path})")
     lines.append(f"wrote {path}" if path else "dry run: nothing written")
     _emit(d, args.json, "\n".join(lines))
-    return 0
+    return 0 if res.converged else 5
+
+
+def cmd_synth(args: argparse.Namespace) -> int:
+    import dataclasses
+    from pathlib import Path
+
+    from .synth import SynthesisOptions, plot_weights, reduce, synthesize
+    from .synth.weights import load_weights
+
+    opts = SynthesisOptions()
+    if args.time_limit is not None:
+        opts = dataclasses.replace(
+            opts,
+            riccati=dataclasses.replace(opts.riccati, time_limit_s=args.time_limit),
+            lmi=dataclasses.replace(opts.lmi, time_limit_s=args.time_limit),
+        )
+    if args.backoff is not None:
+        opts = dataclasses.replace(
+            opts, riccati=dataclasses.replace(opts.riccati, backoff=args.backoff)
+        )
+    weights = load_weights(args.weights)
+    res = synthesize(args.method, weights, opts)
+    lines = []
+    red = None
+    if args.reduce:
+        red = reduce(res, args.reduce)
+        lines.append(
+            f"reduced to order {red.order}: closed-loop norm {red.hinf_norm:.6g} "
+            f"(full {red.hinf_norm_full:.6g}, loss {red.norm_loss:.3g}), "
+            f"stable {red.stable}"
+        )
+    out = Path(args.out or f"results/hinf_{args.method}.json")
+    res.save(out)
+    if args.plot_weights:
+        plot_weights(weights, args.plot_weights)
+        lines.append(f"weights plot: {args.plot_weights}")
+    d = res.to_dict()
+    summary = {
+        "gamma": res.gamma,
+        "gamma_opt": res.gamma_opt,
+        "hinf_norm": res.hinf_norm,
+        "stable": res.stable,
+        "stable_true_plant": res.stable_true_plant,
+        "gain_margin": d["gain_margin"],
+        "phase_margin_deg": d["phase_margin_deg"],
+        "crossover_rad_s": d["crossover_rad_s"],
+        "order": res.order,
+        "solve_s": res.solve_time_s,
+        "method": res.method,
+        "out": str(out),
+        "conditioning": d["conditioning"],
+        "notes": list(res.notes),
+    }
+    if red is not None:
+        summary["reduced"] = {
+            "order": red.order,
+            "hinf_norm": red.hinf_norm,
+            "norm_loss": red.norm_loss,
+            "stable": red.stable,
+        }
+    text = "\n".join(
+        [
+            f"H-inf ({res.method}): gamma {res.gamma:.6g} (optimal {res.gamma_opt:.6g}), "
+            f"closed-loop norm {res.hinf_norm:.6g} (independent check), order {res.order}",
+            f"  stable: design loop {res.stable}, unshifted plant {res.stable_true_plant}",
+            f"  gain margin {d['gain_margin']}, phase margin {d['phase_margin_deg']} deg, "
+            f"crossover {d['crossover_rad_s']} rad/s",
+            f"  solve time {res.solve_time_s:.3f} s; saved {out}",
+            *[f"  note: {n}" for n in res.notes],
+            *lines,
+        ]
+    )
+    _emit(summary, args.json, text)
+    return 0 if res.stable_true_plant else 4
 
 
 def _add_common(p: argparse.ArgumentParser) -> None:
@@ -255,6 +336,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plot", default=None, help="write the error trace to this PNG")
     p.set_defaults(func=cmd_simulate)
 
+    p = sub.add_parser("synth", help="H-inf mixed-sensitivity synthesis (Riccati or LMI)")
+    _add_common(p)
+    p.add_argument("--method", choices=["riccati", "lmi"], default="riccati")
+    p.add_argument(
+        "--weights", default=None, help="weights file (default tuning/hinf_weights.toml)"
+    )
+    p.add_argument(
+        "--out", default=None, help="controller file (default results/hinf_<method>.json)"
+    )
+    p.add_argument("--reduce", type=int, default=0, help="balanced truncation to this order")
+    p.add_argument("--backoff", type=float, default=None, help="gamma back-off factor (riccati)")
+    p.add_argument("--time-limit", type=float, default=None, help="solver time limit, s")
+    p.add_argument("--plot-weights", default=None, help="Bode plot of W1 and W3 (PNG)")
+    p.set_defaults(func=cmd_synth)
+
     p = sub.add_parser("tune", help="tune the DOB-CPC gains against RMS pointing error")
     _add_common(p)
     p.add_argument("--scenario", default="v15-a6")
@@ -290,6 +386,13 @@ def build_parser() -> argparse.ArgumentParser:
         "--out", default=None, help="overlay file (default lct_opt/data/calibration.toml)"
     )
     p.add_argument("--dry-run", action="store_true")
+    p.add_argument(
+        "--tune",
+        action="store_true",
+        help="tune the DOB-CPC gains of both target cases inside the fit",
+    )
+    p.add_argument("--spec", default=None, help="tuning spec for --tune")
+    p.add_argument("--rounds", type=int, default=2, help="tune/fit rounds with --tune")
     p.set_defaults(func=cmd_calibrate)
     return ap
 

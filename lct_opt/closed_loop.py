@@ -123,11 +123,35 @@ class DiscreteController:
 
     @classmethod
     def from_continuous(
-        cls, A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, dt: float
+        cls, A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, dt: float,
+        method: str = "tustin",
     ) -> DiscreteController:
-        """Zero-order-hold discretisation of a continuous controller at step ``dt`` (s)."""
-        Ad, Bd = zoh(np.atleast_2d(A), np.atleast_2d(B).reshape(-1, 1), dt)
-        return cls(Ad, Bd, np.atleast_2d(C).reshape(1, -1), np.atleast_2d(D).reshape(1, 1))
+        """Discretise a continuous controller at step ``dt`` (s).
+
+        Parameters
+        ----------
+        method : {"tustin", "zoh"}
+            ``"tustin"`` (bilinear; the default for controller emulation: it keeps the
+            frequency response up to Nyquist, where the paper's H-inf controller has gains
+            above 1e4 V/deg) or ``"zoh"`` (step-invariant).
+        """
+        A = np.atleast_2d(A)
+        B = np.atleast_2d(B).reshape(-1, 1)
+        C = np.atleast_2d(C).reshape(1, -1)
+        D = np.atleast_2d(D).reshape(1, 1)
+        if method == "zoh":
+            Ad, Bd = zoh(A, B, dt)
+            return cls(Ad, Bd, C, D)
+        if method != "tustin":
+            raise ValueError(f"method must be 'tustin' or 'zoh', got {method!r}")
+        n = A.shape[0]
+        M = np.eye(n) - 0.5 * dt * A
+        Ad = np.linalg.solve(M, np.eye(n) + 0.5 * dt * A)
+        Bd = np.linalg.solve(M, B) * dt
+        # Output map of the bilinear transform with state x_k (input held over the step).
+        Cd = C @ np.linalg.solve(M, np.eye(n))
+        Dd = D + 0.5 * dt * (C @ np.linalg.solve(M, B))
+        return cls(Ad, Bd, Cd, Dd)
 
 
 @dataclass(frozen=True)

@@ -39,8 +39,9 @@ class ContinuousController:
     D: np.ndarray
     source: str
 
-    def discretize(self, dt: float) -> DiscreteController:
-        return DiscreteController.from_continuous(self.A, self.B, self.C, self.D, dt)
+    def discretize(self, dt: float, method: str = "tustin") -> DiscreteController:
+        """Discrete controller at step ``dt`` (s); see DiscreteController.from_continuous."""
+        return DiscreteController.from_continuous(self.A, self.B, self.C, self.D, dt, method)
 
 
 @lru_cache(maxsize=8)

@@ -69,7 +69,7 @@ class GainSet:
 
     K_p: float | None = None
     L1: float = 0.0
-    L2: float = 802800.0
+    L2: float = 321120.0
     lam: float = 0.002
     Q: float = 15.0
     R: float = 1e5

@@ -1,0 +1,140 @@
+"""H-inf synthesis of the LCT pointing loop: weights, generalized plant, two routes, results.
+
+Owns the public synthesis API. Must not print, and must not hold numerics of its own: each
+backend stays in its module (slycot in :mod:`.riccati`, cvxpy in :mod:`.lmi`).
+
+Typical use::
+
+    from lct_opt.synth import synthesize
+    res = synthesize("riccati")          # or "lmi"
+    res.save("results/hinf.json")        # A, B, C, D: e [deg] -> u_c [V]
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ..errors import ConfigError
+from .analysis import Margins, NormResult, hinf_norm, lft, loop_margins
+from .lmi import LmiOptions, LqrLmiResult, are_residual, lqr_lmi, solve_lmi
+from .plant import (
+    GeneralizedPlant,
+    PlantOptions,
+    build_generalized_plant,
+    check_assumptions,
+    mixed_sensitivity,
+    shift_integrator,
+)
+from .result import (
+    ControllerFile,
+    HinfResult,
+    ReductionResult,
+    load_controller,
+    make_result,
+    reduce,
+)
+from .riccati import RiccatiOptions, solve_riccati
+from .weights import (
+    DEFAULT_WEIGHTS_FILE,
+    HinfWeights,
+    WeightSpec,
+    load_weights,
+    plot_weights,
+)
+
+METHODS = ("riccati", "lmi")
+
+
+@dataclass(frozen=True)
+class SynthesisOptions:
+    """Everything :func:`synthesize` needs besides the weights.
+
+    Attributes
+    ----------
+    plant : PlantOptions
+        Integrator shift and scalings of the generalized plant.
+    riccati : RiccatiOptions
+        Options of the SLICOT route.
+    lmi : LmiOptions
+        Options of the LMI route.
+    """
+
+    plant: PlantOptions = field(default_factory=PlantOptions)
+    riccati: RiccatiOptions = field(default_factory=RiccatiOptions)
+    lmi: LmiOptions = field(default_factory=LmiOptions)
+
+
+def synthesize(
+    method: str = "riccati",
+    weights: HinfWeights | str | Path | None = None,
+    options: SynthesisOptions | None = None,
+) -> HinfResult:
+    """Design the mixed-sensitivity H-inf controller of the LCT azimuth loop.
+
+    Parameters
+    ----------
+    method : {"riccati", "lmi"}
+        SLICOT SB10AD/SB10FD, or the bounded-real-lemma LMIs with cvxpy + Clarabel.
+    weights : HinfWeights or path, optional
+        The weights, or a weight file; the shipped ``tuning/hinf_weights.toml`` (seed §4.1)
+        when omitted.
+    options : SynthesisOptions, optional
+
+    Returns
+    -------
+    HinfResult
+        Controller e [deg] -> u_c [V] and its independently recomputed figures.
+
+    Raises
+    ------
+    ConfigError
+        For an unknown method or a malformed weight file.
+    SynthesisError
+        Naming the failed condition (ill-posed weights, no admissible controller, time limit).
+    """
+    if method not in METHODS:
+        raise ConfigError(None, "method", f"unknown method {method!r}",
+                          f"use one of {', '.join(METHODS)}")
+    opts = SynthesisOptions() if options is None else options
+    w = weights if isinstance(weights, HinfWeights) else load_weights(weights)
+    gp = build_generalized_plant(w, opts.plant)
+    if method == "riccati":
+        return solve_riccati(gp, opts.riccati)
+    return solve_lmi(gp, opts.lmi)
+
+
+__all__ = [
+    "DEFAULT_WEIGHTS_FILE",
+    "METHODS",
+    "ControllerFile",
+    "GeneralizedPlant",
+    "HinfResult",
+    "HinfWeights",
+    "LmiOptions",
+    "LqrLmiResult",
+    "Margins",
+    "NormResult",
+    "PlantOptions",
+    "ReductionResult",
+    "RiccatiOptions",
+    "SynthesisOptions",
+    "WeightSpec",
+    "are_residual",
+    "build_generalized_plant",
+    "check_assumptions",
+    "hinf_norm",
+    "lft",
+    "load_controller",
+    "load_weights",
+    "loop_margins",
+    "lqr_lmi",
+    "make_result",
+    "mixed_sensitivity",
+    "plot_weights",
+    "reduce",
+    "shift_integrator",
+    "solve_lmi",
+    "solve_riccati",
+    "synthesize",
+]

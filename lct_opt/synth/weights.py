@@ -5,6 +5,7 @@ Owns the weight formula and the weight file. Must not build the generalized plan
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -68,12 +69,12 @@ class WeightSpec:
         if not (math.isfinite(self.crossover) and self.crossover > 0):
             raise ConfigError(None, "crossover", f"must be finite and > 0, got {self.crossover}",
                               "give the 0 dB frequency in rad/s")
-        l, h = self.lfg, self.hfg
-        if not ((l < 1.0 < h) or (h < 1.0 < l)):
+        lo, hi = self.lfg, self.hfg
+        if not ((lo < 1.0 < hi) or (hi < 1.0 < lo)):
             raise ConfigError(
                 None, "lfg/hfg",
                 f"a first-order weight with |W(j wc)| = 1 needs LFG < 1 < HFG or HFG < 1 < LFG, "
-                f"got LFG = {l}, HFG = {h}",
+                f"got LFG = {lo}, HFG = {hi}",
                 "put the 0 dB level between the two asymptotes, or use a constant weight",
             )
 
@@ -104,13 +105,13 @@ class WeightSpec:
         """Numerator and denominator coefficients in s, highest power first."""
         if self.crossover is None:
             return np.array([self.lfg]), np.array([1.0])
-        l, h, wc = self.lfg, self.hfg, self.crossover
-        if math.isinf(h):
-            return np.array([math.sqrt(1.0 - l * l) / wc, l]), np.array([1.0])
-        if math.isinf(l):
-            return np.array([h, wc * math.sqrt(1.0 - h * h)]), np.array([1.0, 0.0])
-        p = wc * math.sqrt((1.0 - h * h) / (l * l - 1.0))
-        return np.array([h, l * p]), np.array([1.0, p])
+        lo, hi, wc = self.lfg, self.hfg, self.crossover
+        if math.isinf(hi):
+            return np.array([math.sqrt(1.0 - lo * lo) / wc, lo]), np.array([1.0])
+        if math.isinf(lo):
+            return np.array([hi, wc * math.sqrt(1.0 - hi * hi)]), np.array([1.0, 0.0])
+        p = wc * math.sqrt((1.0 - hi * hi) / (lo * lo - 1.0))
+        return np.array([hi, lo * p]), np.array([1.0, p])
 
     def magnitude(self, w: np.ndarray) -> np.ndarray:
         """|W(j w)| for frequencies ``w`` (rad/s), 1."""
@@ -141,9 +142,10 @@ class WeightSpec:
                 f"{name} has a pole at s = 0 (LFG = inf): the generalized plant would violate the "
                 f"j-omega-axis rank conditions. Give {name} a finite LFG"
             )
-        h, l = self.hfg, self.lfg
+        hi, lo = self.hfg, self.lfg
         # W = h + (l - h) p / (s + p)
-        return (np.array([[-p]]), np.array([[1.0]]), np.array([[(l - h) * p]]), np.array([[h]]))
+        return (np.array([[-p]]), np.array([[1.0]]), np.array([[(lo - hi) * p]]),
+                np.array([[hi]]))
 
     def to_statespace(self, name: str = "W") -> control.StateSpace:
         """The weight as a ``control.StateSpace`` (see :meth:`to_ss`)."""
@@ -189,8 +191,7 @@ class HinfWeights:
         )
 
     def replace(self, **changes: WeightSpec) -> HinfWeights:
-        import dataclasses
-
+        """A copy with some weights changed, e.g. ``replace(W2=WeightSpec.constant(1e-2))``."""
         return dataclasses.replace(self, **changes)
 
     def as_dict(self) -> dict[str, Any]:
