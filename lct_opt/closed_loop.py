@@ -6,6 +6,7 @@ Must not compile, run simulations or read files.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -54,6 +55,61 @@ MAT_NAMES = ("Ad", "Bu", "Bw", "AK", "BK", "CK", "DK", "CKpinv", "Agd", "Bgd", "
 
 
 @dataclass(frozen=True)
+class Sampling:
+    """How the controller sees the plant: its rate and its sensors.
+
+    Attributes
+    ----------
+    every : int
+        Controller period in plant steps (1: the controller runs at the plant step). The
+        command is held between controller updates.
+    delay : int
+        Measurement delay, whole controller periods.
+    bits_A : int
+        Antenna azimuth encoder resolution, bits per revolution (0: ideal).
+    bits_m : int
+        Motor encoder resolution, bits per motor revolution (0: ideal).
+    diff_velocity : bool
+        Antenna rate from differenced (quantised) encoder angles over one controller period,
+        instead of the ideal rate.
+    """
+
+    every: int = 1
+    delay: int = 0
+    bits_A: int = 0
+    bits_m: int = 0
+    diff_velocity: bool = False
+
+    def __post_init__(self) -> None:
+        if self.every < 1 or self.delay < 0 or self.bits_A < 0 or self.bits_m < 0:
+            raise ValueError("need every >= 1, delay >= 0 and encoder bits >= 0")
+
+    @property
+    def ideal(self) -> bool:
+        return self == Sampling()
+
+    @property
+    def n_hold(self) -> int:
+        """Held outputs between controller updates (command and the logged signals)."""
+        return len(Y_NAMES) - 1 if self.every > 1 else 0
+
+    @property
+    def n_extra(self) -> int:
+        """States the sampling adds: held outputs, delay line, previous encoder angle."""
+        return self.n_hold + 3 * self.delay + int(self.diff_velocity)
+
+    @property
+    def key(self) -> str:
+        return (
+            ""
+            if self.ideal
+            else (
+                f"_s{self.every}d{self.delay}a{self.bits_A}m{self.bits_m}v{int(self.diff_velocity)}"
+            )
+        )
+
+
+@dataclass(frozen=True)
 class LoopStructure:
     """What is in the loop; fixes the compiled code (not the numbers).
 
@@ -67,39 +123,69 @@ class LoopStructure:
         TD-DOB + LQR-DOB present.
     csp : bool
         Switching policy present (P alone has none).
+    sampling : Sampling
+        Controller rate and sensors (ideal by default).
     """
 
     feedback: str
     nk: int
     feedforward: bool
     csp: bool
+    sampling: Sampling = Sampling()
+
+    @property
+    def n_ctrl(self) -> int:
+        """Controller state length [xK(nk), z, T_do, xg(3), mode]."""
+        return self.nk + 6
 
     @property
     def n_state(self) -> int:
-        """Length of the stacked state [x(7), xK(nk), z, T_do, xg(3), mode]."""
-        return 7 + self.nk + 1 + 1 + 3 + 1
+        """Length of the stacked state [x(7), controller state, sampling states]."""
+        return 7 + self.n_ctrl + self.sampling.n_extra
 
-    def active_states(self) -> list[int]:
-        """Indices of the dynamic states this structure uses (the mode flag excluded)."""
+    def active_states(self, sampling: bool = False) -> list[int]:
+        """Indices of the dynamic states this structure uses (the mode flag excluded).
+
+        With ``sampling``, the sampling states (held command, delay line, previous encoder
+        angle) are included, as they are in the loop over one controller period.
+        """
         idx = list(range(7))
         if self.feedback == "ss":
             idx += list(range(7, 7 + self.nk))
         if self.feedforward:
             idx += list(range(7 + self.nk, 7 + self.nk + 5))
+        if sampling:
+            idx += list(range(7 + self.n_ctrl, self.n_state))
         return idx
 
     @property
     def key(self) -> str:
-        return f"fb{self.feedback}{self.nk}_ff{int(self.feedforward)}_csp{int(self.csp)}"
+        return (
+            f"fb{self.feedback}{self.nk}_ff{int(self.feedforward)}_csp{int(self.csp)}"
+            + self.sampling.key
+        )
+
+    def with_sampling(self, sampling: Sampling) -> LoopStructure:
+        from dataclasses import replace
+
+        return replace(self, sampling=sampling)
 
     @classmethod
-    def for_controller(cls, name: str, nk: int = 1) -> LoopStructure:
+    def for_controller(
+        cls, name: str, nk: int = 1, sampling: Sampling | None = None
+    ) -> LoopStructure:
         if name not in CONTROLLER_NAMES:
             raise ValueError(
                 f"unknown controller {name!r}; use one of {', '.join(CONTROLLER_NAMES)}"
             )
         fb = "ss" if name.startswith("hinf") else "p"
-        return cls(fb, nk if fb == "ss" else 1, name.endswith("lqrdob"), name != "p")
+        return cls(
+            fb,
+            nk if fb == "ss" else 1,
+            name.endswith("lqrdob"),
+            name != "p",
+            sampling or Sampling(),
+        )
 
 
 @dataclass(frozen=True)
@@ -123,7 +209,12 @@ class DiscreteController:
 
     @classmethod
     def from_continuous(
-        cls, A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, dt: float,
+        cls,
+        A: np.ndarray,
+        B: np.ndarray,
+        C: np.ndarray,
+        D: np.ndarray,
+        dt: float,
         method: str = "tustin",
     ) -> DiscreteController:
         """Discretise a continuous controller at step ``dt`` (s).
@@ -230,7 +321,8 @@ def loop_inputs(
     else:
         AK, BK, CK, DK = np.zeros((1, 1)), np.zeros((1, 1)), np.zeros((1, 1)), np.zeros((1, 1))
         CKpinv = np.zeros((1, 1))
-    lq = lqr_dob_gains(nom, gains.Q, gains.R, dt, gains.feedforward_gain)
+    dt_c = dt * structure.sampling.every
+    lq = lqr_dob_gains(nom, gains.Q, gains.R, dt_c, gains.feedforward_gain)
     K_p = model.K_p if gains.K_p is None else gains.K_p
     cvals = {
         "r": step_deg / RAD2DEG,
@@ -376,29 +468,77 @@ def controller_step_expr(
     return u_c, cs_next, y
 
 
-def step_expr(structure: LoopStructure, s, Td, m: dict, c, dt: float, variant: str = "exact"):
+def _quantize(angle, bits: int):
+    """Encoder reading of an angle (rad) with ``bits`` per revolution (round to nearest)."""
+    if bits <= 0:
+        return angle
+    q = 2 * math.pi / 2**bits
+    return q * ca.floor(angle / q + 0.5)
+
+
+def step_expr(
+    structure: LoopStructure,
+    s,
+    Td,
+    m: dict,
+    c,
+    dt: float,
+    variant: str = "exact",
+    tick: bool = True,
+):
     """Symbolic one-step update of the closed loop: controller, then the plant's ZOH step.
 
     Parameters
     ----------
     structure : LoopStructure
     s : casadi.SX
-        Stacked state [x(7), controller state] (see :func:`controller_step_expr`).
+        Stacked state [x(7), controller state (see :func:`controller_step_expr`), sampling
+        states: held outputs, delay line (oldest first), previous encoder angle].
     Td : casadi.SX
         Wind torque held over the step, N m.
-    m, c, dt, variant
+    m, c, variant
         As for :func:`controller_step_expr`; ``m`` also holds the plant's Ad, Bu, Bw.
+    dt : float
+        Plant step, s; the controller step is ``dt * structure.sampling.every``.
+    tick : bool
+        Whether the controller updates at this plant step (always with ideal sampling).
 
     Returns
     -------
     s_next, y
         Next state and the outputs named in :data:`Y_NAMES`.
     """
+    smp = structure.sampling
     x = s[0:7]
-    meas = ca.vertcat(x[5], x[6], x[2])
-    u_c, cs_next, y = controller_step_expr(structure, s[7:], meas, m, c, dt, variant)
+    i = 7 + structure.n_ctrl
+    cs = s[7:i]
+    hold = s[i : i + smp.n_hold]
+    i += smp.n_hold
+    line = s[i : i + 3 * smp.delay]
+    i += 3 * smp.delay
+    prev = s[i] if smp.diff_velocity else None
+    if not tick:
+        u_c = hold[0]
+        y = ca.vertcat(x[5], hold)
+        s_next = ca.vertcat(m["Ad"] @ x + m["Bu"] * u_c + m["Bw"] * Td, s[7:])
+        return s_next, y
+    dt_c = dt * smp.every
+    lin = variant == "linear"  # encoders are linearised as ideal
+    theta_A = x[5] if lin else _quantize(x[5], smp.bits_A)
+    theta_m = x[2] if lin else _quantize(x[2], smp.bits_m)
+    omega_A = (theta_A - prev) / dt_c if smp.diff_velocity else x[6]
+    fresh = ca.vertcat(theta_A, omega_A, theta_m)
+    if smp.delay:
+        meas = line[0:3]
+        line_next = ca.vertcat(line[3:], fresh)
+    else:
+        meas, line_next = fresh, ca.SX(0, 1)
+    u_c, cs_next, y = controller_step_expr(structure, cs, meas, m, c, dt_c, variant)
+    y = ca.vertcat(x[5], y[1:])
+    hold_next = y[1:] if smp.n_hold else ca.SX(0, 1)
+    prev_next = theta_A if smp.diff_velocity else ca.SX(0, 1)
     x_next = m["Ad"] @ x + m["Bu"] * u_c + m["Bw"] * Td
-    return ca.vertcat(x_next, cs_next), y
+    return ca.vertcat(x_next, cs_next, hold_next, line_next, prev_next), y
 
 
 def step_function(structure: LoopStructure, dt: float, variant: str = "exact") -> ca.Function:
@@ -423,8 +563,9 @@ def block_function(structure: LoopStructure, dt: float, M: int) -> ca.Function:
     c = ca.SX.sym("c", len(C_NAMES))
     ys = []
     sk = s
+    every = structure.sampling.every
     for k in range(M):
-        sk, yk = step_expr(structure, sk, W[k], m, c, dt, "exact")
+        sk, yk = step_expr(structure, sk, W[k], m, c, dt, "exact", tick=k % every == 0)
         ys.append(yk)
     return ca.Function("lct_block", [s, W, *[m[n] for n in MAT_NAMES], c], [sk, ca.horzcat(*ys)])
 
@@ -442,19 +583,26 @@ def objective_block_function(structure: LoopStructure, dt: float, M: int) -> ca.
     c = ca.SX.sym("c", len(C_NAMES))
     acc = ca.SX(0)
     sk = s
+    every = structure.sampling.every
     for k in range(M):
-        sk, yk = step_expr(structure, sk, W[k], m, c, dt, "smooth")
+        sk, yk = step_expr(structure, sk, W[k], m, c, dt, "smooth", tick=k % every == 0)
         e = (c[CI["r"]] - yk[YI["theta_A"]]) * RAD2ARCSEC
         acc += win[k] * e * e
     return ca.Function("lct_oblock", [s, W, win, *[m[n] for n in MAT_NAMES], c], [sk, acc])
 
 
-def block_length(n_steps: int, target: int = 20) -> int:
-    """Largest block length <= target that divides n_steps."""
-    for M in range(min(target, n_steps), 0, -1):
-        if n_steps % M == 0:
+def block_length(n_steps: int, target: int = 20, every: int = 1) -> int:
+    """Block length: a multiple of ``every`` dividing n_steps, the largest <= max(target,
+    every)."""
+    if n_steps % every:
+        raise ValueError(
+            f"the horizon ({n_steps} steps) is not a whole number of controller "
+            f"periods ({every} steps)"
+        )
+    for M in range(max(target, every), 0, -1):
+        if M % every == 0 and n_steps % M == 0:
             return M
-    return 1
+    return every
 
 
 def horizon_functions(structure: LoopStructure, dt: float, n_steps: int) -> list[ca.Function]:
@@ -468,7 +616,7 @@ def horizon_functions(structure: LoopStructure, dt: float, n_steps: int) -> list
         switch, where J is the window-weighted mean square of e in arcsec^2 and both
         gradients come from one reverse sweep.
     """
-    M = block_length(n_steps)
+    M = block_length(n_steps, every=structure.sampling.every)
     blk = block_function(structure, dt, M)
     acc = blk.mapaccum("lct_acc", n_steps // M)
     s0 = ca.MX.sym("s0", structure.n_state)

@@ -98,7 +98,8 @@ class ControllerSetup:
     def inputs(
         self, model: ModelData, scenario: Scenario, smooth_eps: float = 0.0, true_plant=None
     ) -> LoopInputs:
-        fb = self.hinf.discretize(scenario.dt) if self.hinf is not None else None
+        dt_c = scenario.dt * self.structure.sampling.every
+        fb = self.hinf.discretize(dt_c) if self.hinf is not None else None
         return loop_inputs(
             self.structure,
             model,

@@ -96,7 +96,13 @@ CY[2, 2] = 1.0  # theta_m
 
 
 def discrete_loop(structure: LoopStructure, inputs: LoopInputs, dt: float) -> DiscreteLoop:
-    """Linearise the fine-tracking loop of ``inputs`` (exact for the linear regime)."""
+    """Linearise the fine-tracking loop of ``inputs`` (exact for the linear regime).
+
+    Ideal sampling only (controller at the plant step, no delay); sampled-data loops are
+    periodic, see :func:`lct_opt.simulate.linear_spectral_radius`.
+    """
+    if not structure.sampling.ideal:
+        raise ValueError("discrete_loop needs ideal sampling (controller at the plant step)")
     n_c = structure.n_state - 7
     c0 = inputs.with_c(r=0.0)
     f = _controller_jacobians(structure, dt)

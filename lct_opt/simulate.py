@@ -18,11 +18,13 @@ import numpy as np
 from . import closed_loop
 from .closed_loop import (
     CI,
+    MAT_NAMES,
     YI,
     LoopInputs,
     LoopStructure,
     block_length,
     horizon_functions,
+    step_expr,
     step_function,
 )
 from .compiled import Interpreted, compile_functions
@@ -178,7 +180,8 @@ class SimResult:
 
 @lru_cache(maxsize=32)
 def _functions(structure: LoopStructure, dt: float, n_steps: int, compile: bool):
-    key = f"{structure.key}|dt{dt!r}|N{n_steps}|M{block_length(n_steps)}|{_source_hash()}"
+    M = block_length(n_steps, every=structure.sampling.every)
+    key = f"{structure.key}|dt{dt!r}|N{n_steps}|M{M}|{_source_hash()}"
     if not compile:
         return {f.name(): Interpreted(f) for f in horizon_functions(structure, dt, n_steps)}, False
     return compile_functions(
@@ -188,18 +191,23 @@ def _functions(structure: LoopStructure, dt: float, n_steps: int, compile: bool)
 
 @lru_cache(maxsize=32)
 def _linear_jacobian(structure: LoopStructure, dt: float) -> ca.Function:
-    """d s_next / d s of the linearised tracking loop, as a function of the loop's inputs."""
+    """Jacobian of the loop over one controller period (fine tracking held, saturation off),
+    as a function of the loop's inputs."""
     f = step_function(structure, dt, "linear")
     s = ca.SX.sym("s", structure.n_state)
     ins = f.sx_in()[2:]
-    J = ca.jacobian(f(s, 0.0, *ins)[0], s)
-    return ca.Function("lct_lin", [s, *ins], [J])
+    m = dict(zip(MAT_NAMES, ins[:-1], strict=True))
+    sk = s
+    for k in range(structure.sampling.every):
+        sk, _ = step_expr(structure, sk, 0.0, m, ins[-1], dt, "linear", tick=k == 0)
+    return ca.Function("lct_lin", [s, *ins], [ca.jacobian(sk, s)])
 
 
 def linear_spectral_radius(structure: LoopStructure, inputs: LoopInputs, dt: float) -> float:
-    """Spectral radius of the fine-tracking loop linearised (switch held, saturation off)."""
+    """Spectral radius of the fine-tracking loop over one controller period (switch held,
+    saturation off, encoders ideal); < 1 is stable."""
     A = np.array(_linear_jacobian(structure, dt)(np.zeros(structure.n_state), *inputs.args()))
-    idx = structure.active_states()
+    idx = structure.active_states(sampling=True)
     return float(np.max(np.abs(np.linalg.eigvals(A[np.ix_(idx, idx)]))))
 
 
@@ -246,8 +254,9 @@ class Simulator:
     def objective(self, inputs: LoopInputs, T_d: np.ndarray, window: tuple[float, float]):
         """Mean square error over the window (arcsec^2) and its gradients (w.r.t. c and K1)."""
         if not inputs.c[CI["smooth_eps"]] > 0:
-            raise ValueError("the gradient needs a smoothed switch: build the inputs with "
-                             "smooth_eps > 0 (deg)")
+            raise ValueError(
+                "the gradient needs a smoothed switch: build the inputs with smooth_eps > 0 (deg)"
+            )
         W = np.asarray(T_d, dtype=float).reshape(1, self.n_steps)
         J, dc, dK1 = self._obj(inputs.s0, W, *inputs.args(), self.window_weights(window))
         return float(J.ravel()[0]), dc.ravel(), dK1.ravel()

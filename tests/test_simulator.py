@@ -121,7 +121,7 @@ def _pi_feedback() -> DiscreteController:
     A = np.array([[0.0, 0.0], [K / (T_i * tau), -1.0 / tau]])
     B = np.array([[1.0], [K / tau]])
     C = np.array([[0.0, 1.0]])
-    return DiscreteController.from_continuous(A, B, C, np.zeros((1, 1)), DT)
+    return DiscreteController.from_continuous(A, B, C, np.zeros((1, 1)), DT, method="zoh")
 
 
 @pytest.mark.parametrize("controller", ["hinf", "hinf+lqrdob"])
