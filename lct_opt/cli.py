@@ -35,10 +35,11 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
     model = load_model(args.model)
     controller, hinf, seeds = args.controller, args.hinf, None
-    recorded = None
+    recorded, gs_sampling = None, None
     if args.gains and args.gains.endswith(".json"):
         gs = load_gainset(args.gains, model, force=args.force)
         gains, controller, hinf = gs.gains, args.controller or gs.controller, gs.hinf
+        gs_sampling = gs.sampling
         if args.scenario is None and len(gs.doc["scenarios"]) == 1:
             args.scenario = gs.doc["scenarios"][0]
         if args.seed is None:
@@ -47,8 +48,10 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     else:
         gains = load_gains(args.gains)
     controller = controller or "p"
-    setup = setup_controller(controller, gains, hinf)
     scen = args.scenario or "v15-a6"
+    dt0 = load_scenario("v15-a6" if scen == "all" else scen).dt
+    sampling = _sampling(args, dt0, default=gs_sampling)
+    setup = setup_controller(controller, gains, hinf, sampling)
     names = list_scenarios() if scen == "all" else [scen]
     if seeds is None:
         first = 0 if args.seed is None else args.seed
@@ -151,7 +154,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
     seeds = list(range(args.seeds))
     with progress_bar(total=36, desc="compare", unit="cell", disable=args.json) as bar:
         cmp = run_comparison(
-            model, gains, seeds, hinf=args.hinf, progress=lambda done, total: bar.update(1)
+            model, gains, seeds, hinf=args.hinf, progress=lambda done, total: bar.update(1),
+            sampling=_sampling(args, 1e-3),
         )
     claims = judge_claims(cmp)
     out = Path(args.out)
@@ -286,6 +290,36 @@ def cmd_synth(args: argparse.Namespace) -> int:
     return 0 if res.stable_true_plant else 4
 
 
+def _add_sampling(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("sampled-data controller (default: ideal, at the plant step)")
+    g.add_argument("--rate", type=float, default=None, help="controller rate, Hz")
+    g.add_argument("--delay", type=int, default=0, help="measurement delay, controller periods")
+    g.add_argument("--bits-A", type=int, default=0, help="antenna encoder bits per revolution")
+    g.add_argument("--bits-m", type=int, default=0, help="motor encoder bits per revolution")
+    g.add_argument(
+        "--diff-velocity", action="store_true", help="antenna rate from differenced encoder angles"
+    )
+
+
+def _sampling(args: argparse.Namespace, dt: float, default=None):
+    from .closed_loop import Sampling
+
+    if (
+        args.rate is None
+        and not args.delay
+        and not args.bits_A
+        and not args.bits_m
+        and not args.diff_velocity
+    ):
+        return default
+    try:
+        return Sampling.at_rate(
+            args.rate, dt, args.delay, args.bits_A, args.bits_m, args.diff_velocity
+        )
+    except ValueError as exc:
+        raise LctOptError(f"--rate/--delay/--bits: {exc}") from exc
+
+
 def _add_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--model", default=None, help="model data file (default: shipped model)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
@@ -334,6 +368,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="CSV record: t,v (m/s) or t,T_d (N m), replayed instead of a realisation",
     )
     p.add_argument("--plot", default=None, help="write the error trace to this PNG")
+    _add_sampling(p)
     p.set_defaults(func=cmd_simulate)
 
     p = sub.add_parser("synth", help="H-inf mixed-sensitivity synthesis (Riccati or LMI)")
@@ -374,6 +409,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--gains", default=None)
     p.add_argument("--hinf", default=None)
     p.add_argument("--no-figures", action="store_true")
+    _add_sampling(p)
     p.set_defaults(func=cmd_compare)
 
     p = sub.add_parser("calibrate", help="fit k_T and L_u to the paper's published RMS")

@@ -88,6 +88,36 @@ class Sampling:
     def ideal(self) -> bool:
         return self == Sampling()
 
+    @classmethod
+    def at_rate(
+        cls,
+        rate_hz: float | None,
+        dt: float,
+        delay: int = 0,
+        bits_A: int = 0,
+        bits_m: int = 0,
+        diff_velocity: bool = False,
+    ) -> Sampling:
+        """Sampling for a controller rate in Hz on a plant step ``dt`` (s).
+
+        Raises
+        ------
+        ValueError
+            When the controller period is not a whole number of plant steps.
+        """
+        every = 1
+        if rate_hz is not None:
+            if rate_hz <= 0:
+                raise ValueError(f"controller rate must be > 0 Hz, got {rate_hz}")
+            ratio = 1.0 / (rate_hz * dt)
+            every = int(round(ratio))
+            if every < 1 or abs(ratio - every) > 1e-9 * ratio:
+                raise ValueError(
+                    f"a {rate_hz:g} Hz controller period is not a whole number of "
+                    f"{dt * 1e3:g} ms plant steps; choose a rate that divides {1 / dt:g} Hz"
+                )
+        return cls(every, delay, bits_A, bits_m, diff_velocity)
+
     @property
     def n_hold(self) -> int:
         """Held outputs between controller updates (command and the logged signals)."""

@@ -134,6 +134,7 @@ def run_comparison(
     controllers: tuple[str, ...] = CONTROLLER_NAMES,
     hinf=None,
     progress=None,
+    sampling=None,
 ) -> ComparisonResult:
     """Run every controller on every scenario for every seed.
 
@@ -151,6 +152,8 @@ def run_comparison(
         H-inf controller (see :func:`lct_opt.experiment.load_hinf`).
     progress : callable, optional
         Called with (done, total) after each cell.
+    sampling : Sampling, optional
+        Controller rate and sensors (ideal by default).
     """
     seeds = [0] if seeds is None else list(seeds)
     scs = scenarios or [load_scenario(n) for n in list_scenarios()]
@@ -164,7 +167,7 @@ def run_comparison(
         g = gains.get(sc.name, GainSet()) if isinstance(gains, dict) else (gains or GainSet())
         for ctrl in controllers:
             key = (sc.name, ctrl)
-            setups[key] = setup_controller(ctrl, g, hinf)
+            setups[key] = setup_controller(ctrl, g, hinf, sampling)
             res = simulate(setups[key], sc, model, seeds, options=opts)
             cells[key] = CellResult(
                 sc.name, ctrl, [s.rms_arcsec for s in res.scores], [s.diverged for s in res.scores]

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .closed_loop import DiscreteController, LoopInputs, LoopStructure, loop_inputs
+from .closed_loop import DiscreteController, LoopInputs, LoopStructure, Sampling, loop_inputs
 from .gains import GainSet
 from .params import ModelData
 from .scenario import REPO_ROOT, Scenario
@@ -113,15 +113,26 @@ class ControllerSetup:
 
 
 def setup_controller(
-    name: str, gains: GainSet | None = None, hinf: ContinuousController | str | Path | None = None
+    name: str,
+    gains: GainSet | None = None,
+    hinf: ContinuousController | str | Path | None = None,
+    sampling: Sampling | None = None,
 ) -> ControllerSetup:
-    """Prepare one of the four controllers of the paper's Table 2."""
+    """Prepare one of the four controllers of the paper's Table 2.
+
+    Parameters
+    ----------
+    sampling : Sampling, optional
+        Controller rate and sensors; ideal (controller at the plant step) by default.
+    """
     gains = gains or GainSet()
     needs_hinf = name.startswith("hinf")
     K = None
     if needs_hinf:
         K = hinf if isinstance(hinf, ContinuousController) else load_hinf(hinf)
-    structure = LoopStructure.for_controller(name, nk=K.A.shape[0] if K is not None else 1)
+    structure = LoopStructure.for_controller(
+        name, nk=K.A.shape[0] if K is not None else 1, sampling=sampling
+    )
     return ControllerSetup(name, gains, structure, K)
 
 

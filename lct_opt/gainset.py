@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from .atomic import atomic_write_json
+from .closed_loop import Sampling
 from .controllers import lqr_dob_gains
 from .errors import ConfigError
 from .experiment import ContinuousController
@@ -25,6 +26,7 @@ SCHEMA = "lct-opt/gainset"
 SCHEMA_VERSION = 1
 """Version 1 fields: schema, schema_version, controller, scenarios, params {name: {value,
 unit}}, feedback {kind, order, A, B, C, D, input_unit, output_unit, source} or null,
+sampling {every, delay, bits_A, bits_m, diff_velocity, plant_dt_s, controller_dt_s},
 lqr_dob {K1, K_r, P, dt}, objective {metric, train {seeds, per_scenario}, heldout {...}},
 baseline {gains, train, heldout}, provenance {model_hash, model_file, scenario_hashes,
 spec_hash, spec_file, package_version, optimizer, wall_s}."""
@@ -59,9 +61,12 @@ def gainset_document(
     spec_file: str = "",
     optimizer: dict | None = None,
     wall_s: float = 0.0,
+    sampling: Sampling | None = None,
 ) -> dict:
     """Assemble a schema-1 gain-set document (see :data:`SCHEMA_VERSION`)."""
-    lq = lqr_dob_gains(model.plant, gains.Q, gains.R, dt, gains.feedforward_gain)
+    sampling = sampling or Sampling()
+    dt_c = dt * sampling.every
+    lq = lqr_dob_gains(model.plant, gains.Q, gains.R, dt_c, gains.feedforward_gain)
     fb = None
     if hinf is not None:
         fb = {
@@ -137,6 +142,14 @@ class LoadedGainSet:
     hinf: ContinuousController | None
     doc: dict
     path: Path
+
+    @property
+    def sampling(self) -> Sampling:
+        """Controller rate and sensors the set was tuned with (ideal if not recorded)."""
+        d = dict(self.doc.get("sampling") or {})
+        return Sampling(
+            **{k: d[k] for k in ("every", "delay", "bits_A", "bits_m", "diff_velocity") if k in d}
+        )
 
     def train_seeds(self) -> list[int]:
         return list(self.doc["objective"]["train"]["seeds"])

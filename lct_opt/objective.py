@@ -79,7 +79,8 @@ class TuningObjective:
         self.model = model
         self.base = base
         self.seeds = tuple(spec.train_seeds if seeds is None else seeds)
-        self.setup: ControllerSetup = setup_controller(spec.controller, base, hinf)
+        sampling = spec.sampling.sampling(scenarios[0].dt)
+        self.setup: ControllerSetup = setup_controller(spec.controller, base, hinf, sampling)
         opts = SimOptions(keep_traces=False)
         self.sims = [Simulator(self.setup.structure, sc.dt, sc.n_steps, opts) for sc in scenarios]
         self.winds = [wind_torque_batch(sc, model, list(self.seeds)) for sc in scenarios]
@@ -134,8 +135,9 @@ class TuningObjective:
         names = self.spec.names
         need_qr = any(n in ("Q", "R") for n in names)
         if need_qr:
+            dt_c = self.scenarios[0].dt * self.setup.structure.sampling.every
             _, dK1, dKr = lqr_dob_sensitivity(
-                self.model.plant, gains.Q, gains.R, self.scenarios[0].dt, gains.feedforward_gain
+                self.model.plant, gains.Q, gains.R, dt_c, gains.feedforward_gain
             )
         setup = ControllerSetup(self.setup.name, gains, self.setup.structure, self.setup.hinf)
         F = np.zeros(len(self.scenarios))

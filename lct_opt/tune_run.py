@@ -109,6 +109,7 @@ def run_job(
             "seed": spec.optimizer.seed,
         },
         wall_s=res.wall_s,
+        sampling=obj.setup.structure.sampling,
     )
     return res, write_gainset(out / f"{job.name}.json", doc)
 

@@ -117,6 +117,36 @@ class Penalties:
 
 
 @dataclass(frozen=True)
+class SamplingSpec:
+    """Controller rate and sensors for tuning (see :class:`lct_opt.closed_loop.Sampling`).
+
+    Attributes
+    ----------
+    rate_hz : float or None
+        Controller rate, Hz (None: the plant step).
+    delay : int
+        Measurement delay, controller periods.
+    bits_A, bits_m : int
+        Encoder bits per revolution, antenna and motor (0: ideal).
+    diff_velocity : bool
+        Antenna rate from differenced encoder angles.
+    """
+
+    rate_hz: float | None = None
+    delay: int = 0
+    bits_A: int = 0
+    bits_m: int = 0
+    diff_velocity: bool = False
+
+    def sampling(self, dt: float):
+        from .closed_loop import Sampling
+
+        return Sampling.at_rate(
+            self.rate_hz, dt, self.delay, self.bits_A, self.bits_m, self.diff_velocity
+        )
+
+
+@dataclass(frozen=True)
 class TuningSpec:
     """A tuning problem.
 
@@ -130,6 +160,8 @@ class TuningSpec:
     train_seeds, heldout_seeds : tuple of int
     optimizer : OptimizerSpec
     penalties : Penalties
+    sampling : SamplingSpec
+        Controller rate and sensors (``[sampling]`` table; ideal by default).
     path : Path or None
     hash : str
         SHA-256 of the spec file.
@@ -142,6 +174,7 @@ class TuningSpec:
     heldout_seeds: tuple[int, ...] = (100, 101, 102, 103)
     optimizer: OptimizerSpec = field(default_factory=OptimizerSpec)
     penalties: Penalties = field(default_factory=Penalties)
+    sampling: SamplingSpec = field(default_factory=SamplingSpec)
     path: Path | None = None
     hash: str = ""
 
@@ -233,7 +266,26 @@ def load_tuning_spec(path: str | Path | None = None) -> TuningSpec:
         settling=pen.number("settling", 0.0, nonneg=True, unit="arcsec/s"),
     )
     pen.reject_unknown()
+    stab = root.table("sampling", required=False)
+    rate = stab.number("rate_hz", positive=True, unit="Hz") if "rate_hz" in stab.data else None
+    smp = SamplingSpec(
+        rate,
+        stab.integer("delay", 0),
+        stab.integer("bits_A", 0),
+        stab.integer("bits_m", 0),
+        stab.boolean("diff_velocity", False),
+    )
+    stab.reject_unknown()
     root.reject_unknown()
     return TuningSpec(
-        controller, tuple(params), objective, train, held, opt, penalties, p, file_sha256(p)
+        controller,
+        tuple(params),
+        objective,
+        train,
+        held,
+        opt,
+        penalties,
+        smp,
+        p,
+        file_sha256(p),
     )
