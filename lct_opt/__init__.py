@@ -1,1 +1,51 @@
-"""lct-opt: optimal control and tuning for the LCT azimuth pointing loop."""
+"""lct-opt: optimal control and tuning for the LCT azimuth pointing loop.
+
+The curated public API; submodules hold the rest (see the README's layout).
+"""
+
+from importlib.metadata import PackageNotFoundError, version
+
+from .closed_loop import CONTROLLER_NAMES, LoopStructure, Sampling
+from .errors import ConfigError, LctOptError, SimulationError, SynthesisError
+from .experiment import ControllerSetup, load_hinf, setup_controller, simulate
+from .gains import GainSet, load_gains
+from .model import PlantModel, build_plant, symbolic_plant
+from .params import ModelData, PlantParams, WindParams, load_model
+from .scenario import Scenario, list_scenarios, load_scenario
+from .simulate import RunScore, SimOptions, SimResult, Simulator
+
+try:
+    __version__ = version("lct-opt")
+except PackageNotFoundError:  # pragma: no cover - running from a source tree
+    __version__ = "0+unknown"
+
+__all__ = [
+    "CONTROLLER_NAMES",
+    "ConfigError",
+    "ControllerSetup",
+    "GainSet",
+    "LctOptError",
+    "LoopStructure",
+    "ModelData",
+    "PlantModel",
+    "PlantParams",
+    "RunScore",
+    "Sampling",
+    "Scenario",
+    "SimOptions",
+    "SimResult",
+    "SimulationError",
+    "Simulator",
+    "SynthesisError",
+    "WindParams",
+    "__version__",
+    "build_plant",
+    "list_scenarios",
+    "load_gains",
+    "load_hinf",
+    "load_model",
+    "load_scenario",
+    "setup_controller",
+    "simulate",
+    "symbolic_plant",
+]

@@ -154,7 +154,11 @@ def cmd_compare(args: argparse.Namespace) -> int:
     seeds = list(range(args.seeds))
     with progress_bar(total=36, desc="compare", unit="cell", disable=args.json) as bar:
         cmp = run_comparison(
-            model, gains, seeds, hinf=args.hinf, progress=lambda done, total: bar.update(1),
+            model,
+            gains,
+            seeds,
+            hinf=args.hinf,
+            progress=lambda done, total: bar.update(1),
             sampling=_sampling(args, 1e-3),
         )
     claims = judge_claims(cmp)
@@ -290,6 +294,75 @@ def cmd_synth(args: argparse.Namespace) -> int:
     return 0 if res.stable_true_plant else 4
 
 
+def cmd_export_c(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from .experiment import setup_controller
+    from .export_c import ExportError, build_and_replay, export_c, relative_error
+    from .gains import load_gains
+    from .gainset import load_gainset
+    from .params import load_model
+    from .scenario import load_scenario
+
+    model = load_model(args.model)
+    if args.gains and args.gains.endswith(".json"):
+        gs = load_gainset(args.gains, model, force=args.force)
+        gains, controller, hinf, smp = (
+            gs.gains,
+            args.controller or gs.controller,
+            gs.hinf,
+            (gs.sampling),
+        )
+        scen = args.scenario or (gs.doc["scenarios"][0] if gs.doc["scenarios"] else "v15-a6")
+    else:
+        gains, controller, hinf, smp = (
+            load_gains(args.gains),
+            args.controller or ("hinf+lqrdob"),
+            args.hinf,
+            None,
+        )
+        scen = args.scenario or "v15-a6"
+    sc = load_scenario(scen)
+    smp = _sampling(args, sc.dt, default=smp)
+    setup = setup_controller(controller, gains, hinf, smp)
+    try:
+        res = export_c(setup, model, sc, args.rate, args.out, gains_label=args.gains or "default")
+    except ExportError as exc:
+        print(f"lct-opt: export refused: {exc}", file=sys.stderr)
+        return 6
+    lines = [
+        f"wrote {len(res.files)} files to {res.out} ({controller} at {res.rate_hz:g} Hz)",
+        f"  state struct {res.state_bytes} bytes ({res.n_state} doubles); "
+        f"work arrays {res.work_bytes} bytes of stack per step",
+        f"  spectral radius: controller {res.controller_spectral_radius:.9f}, "
+        f"closed loop {res.loop_spectral_radius:.9f}",
+    ]
+    d = {
+        "out": str(res.out),
+        "files": [str(f) for f in res.files],
+        "n_state": res.n_state,
+        "state_bytes": res.state_bytes,
+        "work_bytes": res.work_bytes,
+        "rate_hz": res.rate_hz,
+        "controller_spectral_radius": res.controller_spectral_radius,
+        "loop_spectral_radius": res.loop_spectral_radius,
+    }
+    if not args.no_check:
+        try:
+            u_c = build_and_replay(res.out)
+            u_py = np.loadtxt(res.out / "expected_u.csv")
+            err = relative_error(u_c, u_py)
+            d["replay_max_relative_error"] = err
+            lines.append(
+                f"  compiled with gcc -std=c99 -Wall -Werror; replay of {len(u_py)} "
+                f"steps: max relative error {err:.3g} against the Python controller"
+            )
+        except ExportError as exc:
+            lines.append(f"  not checked: {exc}")
+    _emit(d, args.json, "\n".join(lines))
+    return 0
+
+
 def _add_sampling(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("sampled-data controller (default: ideal, at the plant step)")
     g.add_argument("--rate", type=float, default=None, help="controller rate, Hz")
@@ -401,6 +474,26 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="results/gains")
     p.add_argument("--resume", action="store_true", help="continue from the checkpoint")
     p.set_defaults(func=cmd_tune)
+
+    p = sub.add_parser("export-c", help="generate C99 for one step of the DOB-CPC controller")
+    _add_common(p)
+    p.add_argument("--gains", default=None, help="gain set (JSON from tune, or TOML)")
+    p.add_argument("--controller", default=None, choices=["p", "hinf", "p+lqrdob", "hinf+lqrdob"])
+    p.add_argument("--hinf", default=None)
+    p.add_argument("--scenario", default=None, help="plant step and reference come from it")
+    p.add_argument("--rate", type=float, required=True, help="controller rate, Hz")
+    p.add_argument("--delay", type=int, default=0, help=argparse.SUPPRESS)
+    p.add_argument("--bits-A", type=int, default=0, help="antenna encoder bits (replay only)")
+    p.add_argument("--bits-m", type=int, default=0, help="motor encoder bits (replay only)")
+    p.add_argument(
+        "--diff-velocity",
+        action="store_true",
+        help="difference the encoder angle for the antenna rate inside the step",
+    )
+    p.add_argument("--out", required=True)
+    p.add_argument("--force", action="store_true")
+    p.add_argument("--no-check", action="store_true", help="skip the gcc build and replay")
+    p.set_defaults(func=cmd_export_c)
 
     p = sub.add_parser("compare", help="the paper's 4-controller x 9-wind comparison")
     _add_common(p)

@@ -94,8 +94,9 @@ def synthesize(
         Naming the failed condition (ill-posed weights, no admissible controller, time limit).
     """
     if method not in METHODS:
-        raise ConfigError(None, "method", f"unknown method {method!r}",
-                          f"use one of {', '.join(METHODS)}")
+        raise ConfigError(
+            None, "method", f"unknown method {method!r}", f"use one of {', '.join(METHODS)}"
+        )
     opts = SynthesisOptions() if options is None else options
     w = weights if isinstance(weights, HinfWeights) else load_weights(weights)
     gp = build_generalized_plant(w, opts.plant)

@@ -59,12 +59,14 @@ def run_with_deadline(
             raise SynthesisError(
                 f"{what} exceeded its time limit of {time_limit_s:g} s and was stopped; the "
                 f"problem may be too hard or badly scaled. Try a larger time_limit_s, or a "
-                f"larger gamma_start / back-off")
+                f"larger gamma_start / back-off"
+            )
         try:
             out = parent.recv()
         except EOFError as exc:
-            raise SynthesisError(f"{what} process ended without an answer "
-                                 f"(exit code {proc.exitcode})") from exc
+            raise SynthesisError(
+                f"{what} process ended without an answer (exit code {proc.exitcode})"
+            ) from exc
     finally:
         if proc.is_alive():
             proc.kill()

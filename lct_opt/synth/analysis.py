@@ -25,9 +25,16 @@ class StateSpaceData:
 
 
 def lft(
-    A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
-    Ak: np.ndarray, Bk: np.ndarray, Ck: np.ndarray, Dk: np.ndarray,
-    nu: int, ny: int,
+    A: np.ndarray,
+    B: np.ndarray,
+    C: np.ndarray,
+    D: np.ndarray,
+    Ak: np.ndarray,
+    Bk: np.ndarray,
+    Ck: np.ndarray,
+    Dk: np.ndarray,
+    nu: int,
+    ny: int,
 ) -> StateSpaceData:
     """Lower LFT of a generalized plant with a controller u = K y (D22 must be zero).
 
@@ -57,8 +64,14 @@ def lft(
 
 
 def series(
-    A1: np.ndarray, B1: np.ndarray, C1: np.ndarray, D1: np.ndarray,
-    A2: np.ndarray, B2: np.ndarray, C2: np.ndarray, D2: np.ndarray,
+    A1: np.ndarray,
+    B1: np.ndarray,
+    C1: np.ndarray,
+    D1: np.ndarray,
+    A2: np.ndarray,
+    B2: np.ndarray,
+    C2: np.ndarray,
+    D2: np.ndarray,
 ) -> StateSpaceData:
     """Series connection G2 * G1 (G1 first), states [x1; x2]."""
     n1, n2 = A1.shape[0], A2.shape[0]
@@ -117,7 +130,11 @@ class NormResult:
 
 
 def hinf_norm(
-    A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, rtol: float = 1e-7,
+    A: np.ndarray,
+    B: np.ndarray,
+    C: np.ndarray,
+    D: np.ndarray,
+    rtol: float = 1e-7,
     max_iter: int = 30,
 ) -> NormResult:
     r"""H-inf norm of a stable continuous system, by sweep, refinement and Hamiltonian test.
@@ -159,9 +176,15 @@ def hinf_norm(
     mags = np.abs(ev)
     lo = max(mags.min() * 1e-3, 1e-12)
     hi = mags.max() * 1e3
-    grid = np.unique(np.concatenate([
-        np.logspace(math.log10(lo), math.log10(hi), 400), np.abs(ev.imag), mags,
-    ]))
+    grid = np.unique(
+        np.concatenate(
+            [
+                np.logspace(math.log10(lo), math.log10(hi), 400),
+                np.abs(ev.imag),
+                mags,
+            ]
+        )
+    )
     grid = grid[grid > 0]
     sv = np.array([f.sigma(w) for w in grid])
     best, wbest = sigD, math.inf
@@ -175,16 +198,23 @@ def hinf_norm(
             if w0 <= 0:
                 continue
             lw = math.log(w0)
-            r = minimize_scalar(lambda x: -f.sigma(math.exp(x)), bounds=(lw - 0.05, lw + 0.05),
-                                method="bounded", options={"xatol": 1e-10})
+            r = minimize_scalar(
+                lambda x: -f.sigma(math.exp(x)),
+                bounds=(lw - 0.05, lw + 0.05),
+                method="bounded",
+                options={"xatol": 1e-10},
+            )
             val = -float(r.fun)
             if val > best:
                 best, wbest = val, math.exp(float(r.x))
             if f.sigma(w0) > best:
                 best, wbest = f.sigma(w0), w0
 
-    idx = [i for i in range(len(grid)) if (i == 0 or sv[i] >= sv[i - 1])
-           and (i == len(grid) - 1 or sv[i] >= sv[i + 1])]
+    idx = [
+        i
+        for i in range(len(grid))
+        if (i == 0 or sv[i] >= sv[i - 1]) and (i == len(grid) - 1 or sv[i] >= sv[i + 1])
+    ]
     idx = sorted(idx, key=lambda i: -sv[i])[:8]
     refine(grid[idx])
 
@@ -196,8 +226,7 @@ def hinf_norm(
         R = g * g * np.eye(m) - D.T @ D
         Ri = np.linalg.inv(R)
         Ah = Ab + Bb @ Ri @ D.T @ Cb
-        Hm = np.block([[Ah, Bb @ Ri @ Bb.T],
-                       [-Cb.T @ (np.eye(p) + D @ Ri @ D.T) @ Cb, -Ah.T]])
+        Hm = np.block([[Ah, Bb @ Ri @ Bb.T], [-Cb.T @ (np.eye(p) + D @ Ri @ D.T) @ Cb, -Ah.T]])
         lam = np.linalg.eigvals(Hm)
         scale = np.maximum(1.0, np.abs(lam))
         on_axis = lam[(np.abs(lam.real) <= 1e-9 * scale) & (lam.imag > 0)]
@@ -242,8 +271,9 @@ class Margins:
     gain_crossovers: tuple[float, ...]
 
 
-def loop_margins(L: StateSpaceData, w_range: tuple[float, float] = (1e-6, 1e6),
-                 points: int = 6000) -> Margins:
+def loop_margins(
+    L: StateSpaceData, w_range: tuple[float, float] = (1e-6, 1e6), points: int = 6000
+) -> Margins:
     """Gain and phase margins of a SISO loop from a dense sweep refined by root finding.
 
     Parameters

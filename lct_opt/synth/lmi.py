@@ -28,8 +28,9 @@ def _cvxpy() -> Any:
     try:
         import cvxpy as cp
     except ImportError as exc:  # pragma: no cover - cvxpy is a dependency
-        raise SynthesisError("the LMI route needs cvxpy and clarabel: "
-                             "pip install cvxpy clarabel") from exc
+        raise SynthesisError(
+            "the LMI route needs cvxpy and clarabel: pip install cvxpy clarabel"
+        ) from exc
     if "CLARABEL" not in cp.installed_solvers():  # pragma: no cover
         raise SynthesisError("the LMI route needs the Clarabel solver: pip install clarabel")
     return cp
@@ -101,18 +102,33 @@ class LmiOptions:
 
     def __post_init__(self) -> None:
         if self.structure not in STRUCTURES:
-            raise ConfigError(None, "structure", f"unknown {self.structure!r}",
-                              f"use one of {', '.join(STRUCTURES)}")
+            raise ConfigError(
+                None,
+                "structure",
+                f"unknown {self.structure!r}",
+                f"use one of {', '.join(STRUCTURES)}",
+            )
         if self.frequency_scale is not None and not self.frequency_scale > 0:
             raise ConfigError(None, "frequency_scale", "must be > 0 or None", "give rad/s")
-        if not (1 < self.bound <= self.bound_max and self.bound_growth >= 1
-                and self.strictness > 0 and self.coupling_margin >= 0):
-            raise ConfigError(None, "bound/strictness",
-                              "need 1 < bound <= bound_max, bound_growth >= 1, strictness > 0",
-                              "use bound = 1e3, bound_max = 1e6, strictness = 1e-9")
+        if not (
+            1 < self.bound <= self.bound_max
+            and self.bound_growth >= 1
+            and self.strictness > 0
+            and self.coupling_margin >= 0
+        ):
+            raise ConfigError(
+                None,
+                "bound/strictness",
+                "need 1 < bound <= bound_max, bound_growth >= 1, strictness > 0",
+                "use bound = 1e3, bound_max = 1e6, strictness = 1e-9",
+            )
         if self.backoff < 1 or self.verify_rtol < 0 or self.rescale_iterations < 1:
-            raise ConfigError(None, "backoff", "need backoff >= 1, verify_rtol >= 0, "
-                              "rescale_iterations >= 1", "use the defaults")
+            raise ConfigError(
+                None,
+                "backoff",
+                "need backoff >= 1, verify_rtol >= 0, rescale_iterations >= 1",
+                "use the defaults",
+            )
         if not self.time_limit_s > 0:
             raise ConfigError(None, "time_limit_s", "must be > 0", "give seconds")
 
@@ -146,8 +162,9 @@ def _whiten(Y: np.ndarray, floor: float = 1e-12) -> np.ndarray:
 # --------------------------------------------------------------------------- general route
 
 
-def _scherer(b: dict[str, np.ndarray], opts: LmiOptions, cp: Any,
-             gamma_fixed: float | None = None) -> dict[str, Any]:
+def _scherer(
+    b: dict[str, np.ndarray], opts: LmiOptions, cp: Any, gamma_fixed: float | None = None
+) -> dict[str, Any]:
     r"""Full-order output-feedback H-inf LMI (Scherer, Gahinet & Chilali 1997, D22 = 0).
 
     .. math::
@@ -173,20 +190,38 @@ def _scherer(b: dict[str, np.ndarray], opts: LmiOptions, cp: Any,
     g = cp.Variable() if gamma_fixed is None else gamma_fixed
     t = cp.Variable()
     eye = np.eye(n)
-    M = cp.bmat([
-        [A @ Y + Y @ A.T + B2 @ Ch + Ch.T @ B2.T, (Ah + (A + B2 @ Dh @ C2).T).T,
-         B1 + B2 @ Dh @ D21, (C1 @ Y + D12 @ Ch).T],
-        [Ah + (A + B2 @ Dh @ C2).T, X @ A + A.T @ X + Bh @ C2 + C2.T @ Bh.T,
-         X @ B1 + Bh @ D21, (C1 + D12 @ Dh @ C2).T],
-        [(B1 + B2 @ Dh @ D21).T, (X @ B1 + Bh @ D21).T, -g * np.eye(nw),
-         (D11 + D12 @ Dh @ D21).T],
-        [C1 @ Y + D12 @ Ch, C1 + D12 @ Dh @ C2, D11 + D12 @ Dh @ D21, -g * np.eye(nz)],
-    ])
+    M = cp.bmat(
+        [
+            [
+                A @ Y + Y @ A.T + B2 @ Ch + Ch.T @ B2.T,
+                (Ah + (A + B2 @ Dh @ C2).T).T,
+                B1 + B2 @ Dh @ D21,
+                (C1 @ Y + D12 @ Ch).T,
+            ],
+            [
+                Ah + (A + B2 @ Dh @ C2).T,
+                X @ A + A.T @ X + Bh @ C2 + C2.T @ Bh.T,
+                X @ B1 + Bh @ D21,
+                (C1 + D12 @ Dh @ C2).T,
+            ],
+            [
+                (B1 + B2 @ Dh @ D21).T,
+                (X @ B1 + Bh @ D21).T,
+                -g * np.eye(nw),
+                (D11 + D12 @ Dh @ D21).T,
+            ],
+            [C1 @ Y + D12 @ Ch, C1 + D12 @ Dh @ C2, D11 + D12 @ Dh @ D21, -g * np.eye(nz)],
+        ]
+    )
     N = cp.bmat([[Y, eye], [eye, X]])
     k = 2 * n + nw + nz
-    cons = [_sym(M) << -opts.strictness * np.eye(k),
-            _sym(N) >> opts.coupling_margin * np.eye(2 * n),
-            X << t * eye, Y << t * eye, t <= opts.bound]
+    cons = [
+        _sym(M) << -opts.strictness * np.eye(k),
+        _sym(N) >> opts.coupling_margin * np.eye(2 * n),
+        X << t * eye,
+        Y << t * eye,
+        t <= opts.bound,
+    ]
     if gamma_fixed is None and opts.gamma_max is not None:
         cons.append(g <= opts.gamma_max)
     obj = cp.Minimize(g) if gamma_fixed is None else cp.Minimize(t)
@@ -196,8 +231,16 @@ def _scherer(b: dict[str, np.ndarray], opts: LmiOptions, cp: Any,
         return {"status": status}
     Xv, Yv = X.value, Y.value
     Xv, Yv = (Xv + Xv.T) / 2, (Yv + Yv.T) / 2
-    return {"status": status, "gamma": float(g.value if gamma_fixed is None else g),
-            "X": Xv, "Y": Yv, "Ah": Ah.value, "Bh": Bh.value, "Ch": Ch.value, "Dh": Dh.value}
+    return {
+        "status": status,
+        "gamma": float(g.value if gamma_fixed is None else g),
+        "X": Xv,
+        "Y": Yv,
+        "Ah": Ah.value,
+        "Bh": Bh.value,
+        "Ch": Ch.value,
+        "Dh": Dh.value,
+    }
 
 
 def _reconstruct(b: dict[str, np.ndarray], s: dict[str, Any]) -> tuple[np.ndarray, ...]:
@@ -207,8 +250,10 @@ def _reconstruct(b: dict[str, np.ndarray], s: dict[str, Any]) -> tuple[np.ndarra
     n = A.shape[0]
     U, sv, Vt = np.linalg.svd(np.eye(n) - X @ Y)
     if sv[-1] <= 1e-14 * max(sv[0], 1.0):
-        raise SynthesisError("LMI controller reconstruction: I - XY is singular; raise "
-                             "coupling_margin or the back-off")
+        raise SynthesisError(
+            "LMI controller reconstruction: I - XY is singular; raise "
+            "coupling_margin or the back-off"
+        )
     Nm = U * np.sqrt(sv)[None, :]
     Mt = np.sqrt(sv)[:, None] * Vt  # M^T
     Dk = s["Dh"]
@@ -234,9 +279,18 @@ def df_applicable(b: dict[str, np.ndarray], margin: float = 0.0) -> bool:
     return is_stable(Ao, margin)
 
 
-def _fi_lmi(A: np.ndarray, B1: np.ndarray, B2: np.ndarray, C1: np.ndarray, D11: np.ndarray,
-            D12: np.ndarray, opts: LmiOptions, cp: Any, bound: float,
-            gamma_fixed: float | None = None) -> dict[str, Any]:
+def _fi_lmi(
+    A: np.ndarray,
+    B1: np.ndarray,
+    B2: np.ndarray,
+    C1: np.ndarray,
+    D11: np.ndarray,
+    D12: np.ndarray,
+    opts: LmiOptions,
+    cp: Any,
+    bound: float,
+    gamma_fixed: float | None = None,
+) -> dict[str, Any]:
     r"""Full-information H-inf LMI, u = F x + L w with F = W Y^{-1}.
 
     .. math::
@@ -251,13 +305,19 @@ def _fi_lmi(A: np.ndarray, B1: np.ndarray, B2: np.ndarray, C1: np.ndarray, D11: 
     L = cp.Variable((nu, nw))
     t = cp.Variable()
     g = cp.Variable() if gamma_fixed is None else gamma_fixed
-    M = cp.bmat([
-        [A @ Y + Y @ A.T + B2 @ W + W.T @ B2.T, B1 + B2 @ L, (C1 @ Y + D12 @ W).T],
-        [(B1 + B2 @ L).T, -g * np.eye(nw), (D11 + D12 @ L).T],
-        [C1 @ Y + D12 @ W, D11 + D12 @ L, -g * np.eye(nz)],
-    ])
-    cons = [_sym(M) << -opts.strictness * np.eye(n + nw + nz),
-            Y >> opts.strictness * np.eye(n), Y << t * np.eye(n), t <= bound]
+    M = cp.bmat(
+        [
+            [A @ Y + Y @ A.T + B2 @ W + W.T @ B2.T, B1 + B2 @ L, (C1 @ Y + D12 @ W).T],
+            [(B1 + B2 @ L).T, -g * np.eye(nw), (D11 + D12 @ L).T],
+            [C1 @ Y + D12 @ W, D11 + D12 @ L, -g * np.eye(nz)],
+        ]
+    )
+    cons = [
+        _sym(M) << -opts.strictness * np.eye(n + nw + nz),
+        Y >> opts.strictness * np.eye(n),
+        Y << t * np.eye(n),
+        t <= bound,
+    ]
     if gamma_fixed is None and opts.gamma_max is not None:
         cons.append(g <= opts.gamma_max)
     # at a backed-off gamma: the best-conditioned Lyapunov matrix (smallest bound)
@@ -268,8 +328,14 @@ def _fi_lmi(A: np.ndarray, B1: np.ndarray, B2: np.ndarray, C1: np.ndarray, D11: 
         return {"status": status}
     Yv = (Y.value + Y.value.T) / 2
     F = np.linalg.solve(Yv, W.value.T).T
-    return {"status": status, "gamma": float(g.value if gamma_fixed is None else g),
-            "Y": Yv, "F": F, "L": np.atleast_2d(L.value), "t": float(t.value)}
+    return {
+        "status": status,
+        "gamma": float(g.value if gamma_fixed is None else g),
+        "Y": Yv,
+        "F": F,
+        "L": np.atleast_2d(L.value),
+        "t": float(t.value),
+    }
 
 
 def _fi_norm(b: dict[str, np.ndarray], F: np.ndarray, L: np.ndarray) -> float:
@@ -281,8 +347,7 @@ def _fi_norm(b: dict[str, np.ndarray], F: np.ndarray, L: np.ndarray) -> float:
     return hinf_norm(Acl, B1 + B2 @ L, C1 + D12 @ F, D11 + D12 @ L, rtol=1e-6).value
 
 
-def _of_norm(b: dict[str, np.ndarray], F: np.ndarray, L: np.ndarray,
-             alpha: float = 1.0) -> float:
+def _of_norm(b: dict[str, np.ndarray], F: np.ndarray, L: np.ndarray, alpha: float = 1.0) -> float:
     """Norm of the observer-based output-feedback loop built from (F, L) (inf if unstable).
 
     ``b`` is frequency-scaled by ``alpha``; the loop is evaluated unscaled, as returned.
@@ -314,8 +379,7 @@ def _lqr_start(A: np.ndarray, B2: np.ndarray, C1: np.ndarray, D12: np.ndarray) -
     return -np.linalg.solve(R, B2.T @ X + D12.T @ C1)
 
 
-def _brl_lyap(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
-              g: float) -> np.ndarray:
+def _brl_lyap(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, g: float) -> np.ndarray:
     """Stabilizing solution P of the bounded-real Riccati equation at level g (by Schur)."""
     m, p = B.shape[1], C.shape[0]
     Ri = np.linalg.inv(g * g * np.eye(m) - D.T @ D)
@@ -327,8 +391,9 @@ def _brl_lyap(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
     return (P + P.T) / 2
 
 
-def _df_route(b: dict[str, np.ndarray], opts: LmiOptions, cp: Any,
-              notes: list[str], alpha: float = 1.0) -> dict[str, Any]:
+def _df_route(
+    b: dict[str, np.ndarray], opts: LmiOptions, cp: Any, notes: list[str], alpha: float = 1.0
+) -> dict[str, Any]:
     """Full-information LMI passes with re-whitened coordinates; returns the best candidate.
 
     A candidate is *FI-verified* when the recomputed full-information loop norm is within
@@ -370,9 +435,19 @@ def _df_route(b: dict[str, np.ndarray], opts: LmiOptions, cp: Any,
         nfi = _fi_norm(b, F, s["L"])
         nof = _of_norm(b, F, s["L"], alpha) if nfi <= g * tol else math.inf
         passes.append({"gamma": g, "fi_norm": nfi, "of_norm": nof, "bound": bound})
-        cand = {"gamma": g, "F": F, "L": s["L"], "T": T, "Y": s["Y"], "pass": it,
-                "status": s["status"], "bound": bound, "fi_norm": nfi, "of_norm": nof,
-                "coordinates_cond": float(np.linalg.cond(T))}
+        cand = {
+            "gamma": g,
+            "F": F,
+            "L": s["L"],
+            "T": T,
+            "Y": s["Y"],
+            "pass": it,
+            "status": s["status"],
+            "bound": bound,
+            "fi_norm": nfi,
+            "of_norm": nof,
+            "coordinates_cond": float(np.linalg.cond(T)),
+        }
         prev = math.inf if best_fi is None else best_fi["gamma"]
         if nfi <= g * tol and g < prev:
             best_fi = cand
@@ -389,10 +464,12 @@ def _df_route(b: dict[str, np.ndarray], opts: LmiOptions, cp: Any,
             raise SynthesisError(
                 f"LMI (df): the full-information LMIs are infeasible with gamma <= gamma_max = "
                 f"{opts.gamma_max:g}: no stabilizing controller meets the weights at that level. "
-                f"Relax the weights or raise gamma_max")
+                f"Relax the weights or raise gamma_max"
+            )
         raise SynthesisError(
             "LMI (df): no full-information LMI solution passed the independent check; the SDP "
-            "is too badly conditioned. Try another frequency_scale or state_scaling")
+            "is too badly conditioned. Try another frequency_scale or state_scaling"
+        )
     best = dict(best_of if best_of is not None else best_fi)
     best["verified"] = best_of is not None
     best["gamma_fi_opt"] = best_fi["gamma"]
@@ -407,8 +484,18 @@ def _df_route(b: dict[str, np.ndarray], opts: LmiOptions, cp: Any,
         Tb = best["T"]
         Ti = np.linalg.inv(Tb)
         gb = opts.backoff * best["gamma"]
-        s = _fi_lmi(Ti @ A @ Tb, Ti @ B1, Ti @ B2, C1 @ Tb, D11, D12, opts, cp, best["bound"],
-                    gamma_fixed=gb)
+        s = _fi_lmi(
+            Ti @ A @ Tb,
+            Ti @ B1,
+            Ti @ B2,
+            C1 @ Tb,
+            D11,
+            D12,
+            opts,
+            cp,
+            best["bound"],
+            gamma_fixed=gb,
+        )
         if "gamma" in s:
             F = s["F"] @ Ti
             if _of_norm(b, F, s["L"], alpha) <= gb * tol:
@@ -475,31 +562,39 @@ def solve_lmi(gp: GeneralizedPlant, options: LmiOptions | None = None) -> HinfRe
     if structure == "auto":
         structure = "df" if df_applicable(b0) else "general"
     elif structure == "df" and not df_applicable(b0):
-        raise SynthesisError("LMI structure 'df' needs D21 square and invertible and "
-                             "A - B1 D21^-1 C2 stable; use structure = 'general'")
+        raise SynthesisError(
+            "LMI structure 'df' needs D21 square and invertible and "
+            "A - B1 D21^-1 C2 stable; use structure = 'general'"
+        )
     notes: list[str] = []
     t0 = time.perf_counter()
     cond: dict[str, float] = {"frequency_scale": alpha}
     if structure == "df":
         best = _df_route(b, opts, cp, notes, alpha)
         if not best["verified"]:
-            msg = (f"LMI (df): the full-information optimum gamma = {best['gamma_fi_opt']:.6g} "
-                   f"is certified (recomputed FI norm {best['fi_norm']:.6g}), but no observer-"
-                   f"based output-feedback realisation passed the independent check (best "
-                   f"recomputed closed-loop norm {best['of_norm']:.6g}): its exact cancellation "
-                   f"of the slow modes of A - B1 D21^-1 C2 (here the shifted integrator) is "
-                   f"destroyed by rounding at these controller gains")
+            msg = (
+                f"LMI (df): the full-information optimum gamma = {best['gamma_fi_opt']:.6g} "
+                f"is certified (recomputed FI norm {best['fi_norm']:.6g}), but no observer-"
+                f"based output-feedback realisation passed the independent check (best "
+                f"recomputed closed-loop norm {best['of_norm']:.6g}): its exact cancellation "
+                f"of the slow modes of A - B1 D21^-1 C2 (here the shifted integrator) is "
+                f"destroyed by rounding at these controller gains"
+            )
             if opts.require_verified:
-                raise SynthesisError(msg + ". Use the riccati route, a larger integrator "
-                                     "shift or a larger W2, or require_verified = False")
+                raise SynthesisError(
+                    msg + ". Use the riccati route, a larger integrator "
+                    "shift or a larger W2, or require_verified = False"
+                )
             notes.append(msg)
         gamma_opt = best["gamma_fi_opt"]
         gamma = best.get("gamma_final", best["gamma"])
         Ak, Bk, Ck, Dk = _df_controller(b, best["F"], best["L"])
         cond.update(best["conditioning"])
         cond["lmi_passes"] = float(len(best["passes"]))
-        notes.append(f"df route: candidate from rescale pass {best['pass']} ({best['status']}),"
-                     f" output-feedback verified = {best['verified']}")
+        notes.append(
+            f"df route: candidate from rescale pass {best['pass']} ({best['status']}),"
+            f" output-feedback verified = {best['verified']}"
+        )
     else:
         s = _scherer(b, opts, cp)
         if "gamma" not in s:
@@ -508,7 +603,8 @@ def solve_lmi(gp: GeneralizedPlant, options: LmiOptions | None = None) -> HinfRe
                 f"LMI (general): Clarabel returned {s['status']}: the H-inf LMIs are "
                 f"infeasible{lim} within bound {opts.bound:g}, or numerically ill-posed: no "
                 f"stabilizing controller meets the weights at that level. Relax the weights, "
-                f"raise gamma_max or the bound")
+                f"raise gamma_max or the bound"
+            )
         gamma_opt = gamma = s["gamma"]
         if opts.backoff > 1.0:
             sb = _scherer(b, opts, cp, gamma_fixed=opts.backoff * gamma_opt)
@@ -518,26 +614,42 @@ def solve_lmi(gp: GeneralizedPlant, options: LmiOptions | None = None) -> HinfRe
                 notes.append(f"back-off re-solve failed ({sb['status']}); kept optimum")
         Ak, Bk, Ck, Dk = _reconstruct(b, s)
         XY = np.eye(gp.n) - s["X"] @ s["Y"]
-        cond.update({"lmi_X_cond": float(np.linalg.cond(s["X"])),
-                     "lmi_Y_cond": float(np.linalg.cond(s["Y"])),
-                     "lmi_I_minus_XY_cond": float(np.linalg.cond(XY))})
+        cond.update(
+            {
+                "lmi_X_cond": float(np.linalg.cond(s["X"])),
+                "lmi_Y_cond": float(np.linalg.cond(s["Y"])),
+                "lmi_I_minus_XY_cond": float(np.linalg.cond(XY)),
+            }
+        )
     solve_time = time.perf_counter() - t0
     # undo the frequency scaling: K(s) = K_alpha(s / alpha)
     Ak, Bk = alpha * np.atleast_2d(Ak), alpha * np.atleast_2d(Bk)
     res = make_result(
-        gp, Ak, Bk, np.atleast_2d(Ck), np.atleast_2d(Dk), gamma=gamma, gamma_opt=gamma_opt,
-        method=f"lmi-{structure}", solve_time_s=solve_time, conditioning=cond,
+        gp,
+        Ak,
+        Bk,
+        np.atleast_2d(Ck),
+        np.atleast_2d(Dk),
+        gamma=gamma,
+        gamma_opt=gamma_opt,
+        method=f"lmi-{structure}",
+        solve_time_s=solve_time,
+        conditioning=cond,
         options={"plant": asdict(gp.options) if gp.options else None, "solver": asdict(opts)},
         notes=tuple(notes),
     )
     if not (res.stable and res.hinf_norm <= gamma * (1 + opts.verify_rtol)):
-        msg = (f"LMI ({structure}): the controller failed the independent check: closed loop "
-               f"stable = {res.stable}, recomputed norm = {res.hinf_norm:.6g} > gamma = "
-               f"{gamma:.6g} (1 + {opts.verify_rtol:g}); gamma_opt of the SDP = {gamma_opt:.6g}")
+        msg = (
+            f"LMI ({structure}): the controller failed the independent check: closed loop "
+            f"stable = {res.stable}, recomputed norm = {res.hinf_norm:.6g} > gamma = "
+            f"{gamma:.6g} (1 + {opts.verify_rtol:g}); gamma_opt of the SDP = {gamma_opt:.6g}"
+        )
         if opts.require_verified:
-            raise SynthesisError(msg + ". The realisation is numerically fragile here; use the "
-                                 "riccati route, a larger W2 or integrator shift, or "
-                                 "require_verified = False to inspect it")
+            raise SynthesisError(
+                msg + ". The realisation is numerically fragile here; use the "
+                "riccati route, a larger W2 or integrator shift, or "
+                "require_verified = False to inspect it"
+            )
         res = dataclasses.replace(res, notes=(*res.notes, msg))
     return res
 
@@ -578,8 +690,9 @@ class LqrLmiResult:
     scaling: dict[str, Any]
 
 
-def are_residual(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray,
-                 P: np.ndarray) -> float:
+def are_residual(
+    A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, P: np.ndarray
+) -> float:
     """Relative Frobenius residual ||A'P + PA - PBR^-1B'P + Q||_F / ||Q||_F of the ARE at P."""
     Rm = np.atleast_2d(R)
     res = A.T @ P + P @ A - P @ B @ np.linalg.solve(Rm, B.T @ P) + Q
@@ -597,8 +710,14 @@ def _lqr_coordinates(A: np.ndarray, B: np.ndarray, Q: np.ndarray) -> np.ndarray:
     return np.diag(np.asarray(sc[:n], float))
 
 
-def lqr_lmi(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray | float,
-            time_limit_s: float = 30.0, passes: int = 2) -> LqrLmiResult:
+def lqr_lmi(
+    A: np.ndarray,
+    B: np.ndarray,
+    Q: np.ndarray,
+    R: np.ndarray | float,
+    time_limit_s: float = 30.0,
+    passes: int = 2,
+) -> LqrLmiResult:
     r"""Solve the LQR problem of the ARE A^T P + P A - P B R^-1 B^T P + Q = 0 as an SDP.
 
     The equivalent H2 form (the LQR gain is optimal for every initial state, so for the
@@ -667,15 +786,18 @@ def lqr_lmi(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray | float,
         Y = cp.Variable((n, n), symmetric=True)
         W = cp.Variable((m, n))
         Z = cp.Variable((m, m), symmetric=True)
-        cons = [_sym(As @ Y + Y @ As.T - Bs @ W - W.T @ Bs.T) << -np.eye(n),
-                _sym(cp.bmat([[Z, Rh @ W], [W.T @ Rh, Y]])) >> 0]
+        cons = [
+            _sym(As @ Y + Y @ As.T - Bs @ W - W.T @ Bs.T) << -np.eye(n),
+            _sym(cp.bmat([[Z, Rh @ W], [W.T @ Rh, Y]])) >> 0,
+        ]
         prob = cp.Problem(cp.Minimize(cp.trace(Qh @ Y @ Qh) + cp.trace(Z)), cons)
         t0 = time.perf_counter()
         status = _solve(prob, cp, time_limit_s)
         t_total += time.perf_counter() - t0
         if status not in ("optimal", "optimal_inaccurate") or Y.value is None:
-            raise SynthesisError(f"LQR SDP: Clarabel returned {status}; check that (A, B) is "
-                                 f"stabilizable and R > 0")
+            raise SynthesisError(
+                f"LQR SDP: Clarabel returned {status}; check that (A, B) is stabilizable and R > 0"
+            )
         Yv = (Y.value + Y.value.T) / 2
         Kt = np.linalg.solve(Yv, W.value.T).T  # u~ = -Kt x~ (time scaling leaves K alone)
         K = su * Kt @ Ti
@@ -686,9 +808,13 @@ def lqr_lmi(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray | float,
     P = scipy.linalg.solve_continuous_lyapunov(Acl.T, -(Q + K.T @ Rm @ K))
     P = (P + P.T) / 2
     return LqrLmiResult(
-        P=P, K=np.linalg.solve(Rm, B.T @ P), K_sdp=K, are_residual=are_residual(A, B, Q, Rm, P),
+        P=P,
+        K=np.linalg.solve(Rm, B.T @ P),
+        K_sdp=K,
+        are_residual=are_residual(A, B, Q, Rm, P),
         solve_time_s=t_total,
-        status=status, scaling={"passes": passes, "coordinates_cond": float(np.linalg.cond(T))},
+        status=status,
+        scaling={"passes": passes, "coordinates_cond": float(np.linalg.cond(T))},
     )
 
 

@@ -50,17 +50,25 @@ class PlantOptions:
 
     def __post_init__(self) -> None:
         if not math.isfinite(self.integrator_shift) or self.integrator_shift > 0:
-            raise ConfigError(None, "integrator_shift",
-                              f"must be finite and <= 0 rad/s, got {self.integrator_shift}",
-                              "use a small negative value such as -1e-3")
+            raise ConfigError(
+                None,
+                "integrator_shift",
+                f"must be finite and <= 0 rad/s, got {self.integrator_shift}",
+                "use a small negative value such as -1e-3",
+            )
         if self.state_scaling not in STATE_SCALINGS:
-            raise ConfigError(None, "state_scaling", f"unknown value {self.state_scaling!r}",
-                              f"use one of {', '.join(STATE_SCALINGS)}")
+            raise ConfigError(
+                None,
+                "state_scaling",
+                f"unknown value {self.state_scaling!r}",
+                f"use one of {', '.join(STATE_SCALINGS)}",
+            )
         for name in ("control_scale", "measurement_scale"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
-                raise ConfigError(None, name, f"must be finite and > 0, got {v}",
-                                  "give a positive scale")
+                raise ConfigError(
+                    None, name, f"must be finite and > 0, got {v}", "give a positive scale"
+                )
 
 
 @dataclass(frozen=True, eq=False)
@@ -127,14 +135,20 @@ class GeneralizedPlant:
         """The partitioned design matrices A, B1, B2, C1, C2, D11, D12, D21, D22."""
         nw, nz = self.nw, self.nz
         return {
-            "A": self.A, "B1": self.B[:, :nw], "B2": self.B[:, nw:],
-            "C1": self.C[:nz], "C2": self.C[nz:],
-            "D11": self.D[:nz, :nw], "D12": self.D[:nz, nw:],
-            "D21": self.D[nz:, :nw], "D22": self.D[nz:, nw:],
+            "A": self.A,
+            "B1": self.B[:, :nw],
+            "B2": self.B[:, nw:],
+            "C1": self.C[:nz],
+            "C2": self.C[nz:],
+            "D11": self.D[:nz, :nw],
+            "D12": self.D[:nz, nw:],
+            "D21": self.D[nz:, :nw],
+            "D22": self.D[nz:, nw:],
         }
 
-    def unscale_controller(self, Ak: np.ndarray, Bk: np.ndarray, Ck: np.ndarray,
-                           Dk: np.ndarray) -> tuple[np.ndarray, ...]:
+    def unscale_controller(
+        self, Ak: np.ndarray, Bk: np.ndarray, Ck: np.ndarray, Dk: np.ndarray
+    ) -> tuple[np.ndarray, ...]:
         """Controller from physical y to physical u: u = s_u K_s(e / s_e)."""
         return Ak, Bk / self.y_scale, Ck * self.u_scale, Dk * (self.u_scale / self.y_scale)
 
@@ -144,10 +158,26 @@ class GeneralizedPlant:
             return self
         n = self.A_unscaled.shape[0]
         return GeneralizedPlant(
-            self.A_unscaled, self.B_unscaled, self.C_unscaled, self.D_unscaled,  # type: ignore[arg-type]
-            self.nw, self.nz, self.nu, self.ny, 1.0, 1.0, np.ones(n),
-            None, None, None, None, self.plant_true, self.plant_design, self.weights,
-            dict(self.conditioning), self.options,
+            self.A_unscaled,
+            self.B_unscaled,
+            self.C_unscaled,
+            self.D_unscaled,  # type: ignore[arg-type]
+            self.nw,
+            self.nz,
+            self.nu,
+            self.ny,
+            1.0,
+            1.0,
+            np.ones(n),
+            None,
+            None,
+            None,
+            None,
+            self.plant_true,
+            self.plant_design,
+            self.weights,
+            dict(self.conditioning),
+            self.options,
         )
 
 
@@ -180,8 +210,9 @@ def shift_integrator(A: np.ndarray, sigma: float, tol: float = 1e-9) -> tuple[np
     return out, count
 
 
-def system_scaling(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
-                   kind: str) -> np.ndarray:
+def system_scaling(
+    A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, kind: str
+) -> np.ndarray:
     """Diagonal state scales t (x = diag(t) x_s) for ``kind`` in :data:`STATE_SCALINGS`."""
     n = A.shape[0]
     if kind == "none" or n == 0:
@@ -193,9 +224,9 @@ def system_scaling(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
     k = n + max(m, p)
     M = np.zeros((k, k))
     M[:n, :n] = A
-    M[:n, n:n + m] = B
-    M[n:n + p, :n] = C
-    M[n:n + p, n:n + m] = D
+    M[:n, n : n + m] = B
+    M[n : n + p, :n] = C
+    M[n : n + p, n : n + m] = D
     _, (sc, _) = scipy.linalg.matrix_balance(M, permute=False, separate=True)
     return np.asarray(sc[:n], float)
 
@@ -219,8 +250,26 @@ def scale_plant(gp: GeneralizedPlant, options: PlantOptions) -> GeneralizedPlant
     cond["system_norm_ratio_unscaled"] = _spread(gp.A, gp.B, gp.C)
     cond["system_norm_ratio_scaled"] = _spread(As, Bs, Cs)
     return GeneralizedPlant(
-        As, Bs, Cs, D, nw, nz, gp.nu, gp.ny, options.control_scale, options.measurement_scale,
-        t, gp.A, gp.B, gp.C, gp.D, gp.plant_true, gp.plant_design, gp.weights, cond, options,
+        As,
+        Bs,
+        Cs,
+        D,
+        nw,
+        nz,
+        gp.nu,
+        gp.ny,
+        options.control_scale,
+        options.measurement_scale,
+        t,
+        gp.A,
+        gp.B,
+        gp.C,
+        gp.D,
+        gp.plant_true,
+        gp.plant_design,
+        gp.weights,
+        cond,
+        options,
     )
 
 
@@ -232,7 +281,10 @@ def _spread(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> float:
 
 
 def mixed_sensitivity(
-    Ap: np.ndarray, Bp: np.ndarray, Cp: np.ndarray, weights: HinfWeights,
+    Ap: np.ndarray,
+    Bp: np.ndarray,
+    Cp: np.ndarray,
+    weights: HinfWeights,
 ) -> GeneralizedPlant:
     """Assemble z1 = W1 e, z2 = W2 u, z3 = W3 y, e = r - y around a SISO plant (unscaled).
 
@@ -284,8 +336,9 @@ def mixed_sensitivity(
     # measurement e = r - y
     C[3:4, :np_] = -Cp
     D[3, 0] = 1.0
-    return GeneralizedPlant(A, B, C, D, nw=1, nz=3, nu=1, ny=1, weights=weights,
-                            state_scales=np.ones(n))
+    return GeneralizedPlant(
+        A, B, C, D, nw=1, nz=3, nu=1, ny=1, weights=weights, state_scales=np.ones(n)
+    )
 
 
 def build_generalized_plant(
@@ -326,8 +379,17 @@ def build_generalized_plant(
         Ash, moved = pm.A.copy(), 0
     gp = mixed_sensitivity(Ash, pm.B, Cdeg, w)
     gp = GeneralizedPlant(
-        gp.A, gp.B, gp.C, gp.D, gp.nw, gp.nz, gp.nu, gp.ny, weights=w,
-        state_scales=np.ones(gp.n), plant_true=(pm.A, pm.B, Cdeg),
+        gp.A,
+        gp.B,
+        gp.C,
+        gp.D,
+        gp.nw,
+        gp.nz,
+        gp.nu,
+        gp.ny,
+        weights=w,
+        state_scales=np.ones(gp.n),
+        plant_true=(pm.A, pm.B, Cdeg),
         plant_design=(Ash, pm.B, Cdeg),
         conditioning={"integrators_shifted": float(moved)},
     )
@@ -360,12 +422,14 @@ def check_assumptions(gp: GeneralizedPlant, rtol: float = 1e-12, axis_tol: float
         raise SynthesisError(
             "rank condition (A2) failed: D12 must have full column rank (the control must be "
             "weighted at high frequency). For mixed sensitivity this means W2 != 0; give W2 a "
-            "nonzero constant gain (the paper uses 1e-6)")
+            "nonzero constant gain (the paper uses 1e-6)"
+        )
     s21 = np.linalg.svd(D21, compute_uv=False)
     if D21.shape[0] and (s21.size < D21.shape[0] or s21.min() <= 0.0):
         raise SynthesisError(
             "rank condition (A2) failed: D21 must have full row rank (every measurement must "
-            "carry exogenous noise)")
+            "carry exogenous noise)"
+        )
     n = A.shape[0]
     # (A3)/(A4) can only fail where A has an eigenvalue on the axis (D12, D21 full rank):
     # test there. |Re s| < axis_tol (rad/s) counts as on the axis.
@@ -378,11 +442,13 @@ def check_assumptions(gp: GeneralizedPlant, rtol: float = 1e-12, axis_tol: float
             raise SynthesisError(
                 f"j-omega-axis rank condition (A3) failed at w = {wk:g} rad/s: "
                 f"[A - jwI, B2; C1, D12] loses column rank (a pole or zero of the plant/weights "
-                f"on the imaginary axis). Shift it, e.g. integrator_shift = -1e-3")
+                f"on the imaginary axis). Shift it, e.g. integrator_shift = -1e-3"
+            )
         M4 = np.block([[A - 1j * wk * np.eye(n), B1], [C2, D21]])
         s4 = np.linalg.svd(M4, compute_uv=False)
         if s4[-1] <= rtol * s4[0]:
             raise SynthesisError(
                 f"j-omega-axis rank condition (A4) failed at w = {wk:g} rad/s: "
                 f"[A - jwI, B1; C2, D21] loses row rank (the plant's free integrator is not "
-                f"seen by the exogenous input). Shift it, e.g. integrator_shift = -1e-3")
+                f"seen by the exogenous input). Shift it, e.g. integrator_shift = -1e-3"
+            )

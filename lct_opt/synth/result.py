@@ -110,8 +110,7 @@ class HinfResult:
     def matrices(self) -> StateSpaceData:
         """The controller's (A, B, C, D): e [deg] -> u_c [V]."""
         K = self.controller
-        return StateSpaceData(np.asarray(K.A), np.asarray(K.B), np.asarray(K.C),
-                              np.asarray(K.D))
+        return StateSpaceData(np.asarray(K.A), np.asarray(K.B), np.asarray(K.C), np.asarray(K.D))
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON-able dictionary (controller matrices and metadata)."""
@@ -122,7 +121,10 @@ class HinfResult:
             "time": "continuous",
             "input": {"name": "e", "unit": "deg", "definition": "r - theta_A"},
             "output": {"name": "u_c", "unit": "V"},
-            "A": K.A.tolist(), "B": K.B.tolist(), "C": K.C.tolist(), "D": K.D.tolist(),
+            "A": K.A.tolist(),
+            "B": K.B.tolist(),
+            "C": K.C.tolist(),
+            "D": K.D.tolist(),
             "gamma": self.gamma,
             "gamma_opt": self.gamma_opt,
             "hinf_norm": self.hinf_norm,
@@ -196,8 +198,9 @@ class ControllerFile:
     @property
     def ss(self) -> control.StateSpace:
         """The controller as ``control.StateSpace`` (input "e" in deg, output "u_c" in V)."""
-        return control.ss(self.A, self.B, self.C, self.D, inputs=["e"], outputs=["u_c"],
-                          name="hinf")
+        return control.ss(
+            self.A, self.B, self.C, self.D, inputs=["e"], outputs=["u_c"], name="hinf"
+        )
 
 
 def load_controller(path: str | Path) -> ControllerFile:
@@ -214,13 +217,18 @@ def load_controller(path: str | Path) -> ControllerFile:
     except FileNotFoundError as exc:
         raise ConfigError(p, "<file>", "file not found", "check the path") from exc
     except json.JSONDecodeError as exc:
-        raise ConfigError(p, "<syntax>", f"not valid JSON ({exc})",
-                          "rewrite it with HinfResult.save") from exc
+        raise ConfigError(
+            p, "<syntax>", f"not valid JSON ({exc})", "rewrite it with HinfResult.save"
+        ) from exc
     if not isinstance(data, dict):
         raise ConfigError(p, "<root>", "expected a JSON object", "rewrite it with HinfResult.save")
     if data.get("schema") != CONTROLLER_SCHEMA:
-        raise ConfigError(p, "schema", f"unsupported schema {data.get('schema')!r}",
-                          f"use schema = {CONTROLLER_SCHEMA}")
+        raise ConfigError(
+            p,
+            "schema",
+            f"unsupported schema {data.get('schema')!r}",
+            f"use schema = {CONTROLLER_SCHEMA}",
+        )
     mats = {}
     for key in ("A", "B", "C", "D"):
         if key not in data:
@@ -238,8 +246,12 @@ def load_controller(path: str | Path) -> ControllerFile:
     D = mats["D"].reshape(1, -1) if mats["D"].ndim < 2 else mats["D"]
     C = mats["C"].reshape(D.shape[0], n) if n else np.zeros((D.shape[0], 0))
     if B.shape[1] != D.shape[1]:
-        raise ConfigError(p, "B", f"has {B.shape[1]} columns but D has {D.shape[1]}",
-                          "make the input dimensions agree")
+        raise ConfigError(
+            p,
+            "B",
+            f"has {B.shape[1]} columns but D has {D.shape[1]}",
+            "make the input dimensions agree",
+        )
     meta = {k: v for k, v in data.items() if k not in ("A", "B", "C", "D")}
     return ControllerFile(A, B, C, D, meta, p)
 
@@ -256,7 +268,10 @@ def true_plant_generalized(gp: GeneralizedPlant) -> GeneralizedPlant | None:
 
 def make_result(
     gp: GeneralizedPlant,
-    Ak: np.ndarray, Bk: np.ndarray, Ck: np.ndarray, Dk: np.ndarray,
+    Ak: np.ndarray,
+    Bk: np.ndarray,
+    Ck: np.ndarray,
+    Dk: np.ndarray,
     *,
     gamma: float,
     gamma_opt: float,
@@ -303,22 +318,39 @@ def make_result(
     if gtrue is not None and gp.plant_true is not None:
         clt = lft(gtrue.A, gtrue.B, gtrue.C, gtrue.D, *Kp, gtrue.nu, gtrue.ny)
         stable_true = is_stable(clt.A)
-        norm_true = hinf_norm(clt.A, clt.B, clt.C, clt.D, rtol=1e-6).value if stable_true \
-            else math.inf
+        norm_true = (
+            hinf_norm(clt.A, clt.B, clt.C, clt.D, rtol=1e-6).value if stable_true else math.inf
+        )
         Ap, Bp, Cp = gp.plant_true
         L = series(Ap, Bp, Cp, np.zeros((1, 1)), *Kp)
         mg: Margins = loop_margins(L)
         gm, pm, wc = mg.gain_margin, mg.phase_margin_deg, mg.crossover
     K = control.ss(*Kp, inputs=["e"], outputs=["u_c"], name=f"hinf_{method}")
     if not stable_true:
-        notes = (*notes, "the controller does NOT stabilize the unshifted plant (closed loop "
-                 "with the free integrator has a pole with Re s >= 0): do not simulate it")
+        notes = (
+            *notes,
+            "the controller does NOT stabilize the unshifted plant (closed loop "
+            "with the free integrator has a pole with Re s >= 0): do not simulate it",
+        )
     return HinfResult(
-        controller=K, gamma=float(gamma), gamma_opt=float(gamma_opt), hinf_norm=nr.value,
-        peak_frequency=nr.peak_frequency, closed_loop_poles=poles, stable=stable,
-        stable_true_plant=stable_true, hinf_norm_true_plant=norm_true, gain_margin=gm,
-        phase_margin_deg=pm, crossover=wc, method=method, solve_time_s=float(solve_time_s),
-        conditioning=cond, weights=gp.weights, options=options, notes=notes,
+        controller=K,
+        gamma=float(gamma),
+        gamma_opt=float(gamma_opt),
+        hinf_norm=nr.value,
+        peak_frequency=nr.peak_frequency,
+        closed_loop_poles=poles,
+        stable=stable,
+        stable_true_plant=stable_true,
+        hinf_norm_true_plant=norm_true,
+        gain_margin=gm,
+        phase_margin_deg=pm,
+        crossover=wc,
+        method=method,
+        solve_time_s=float(solve_time_s),
+        conditioning=cond,
+        weights=gp.weights,
+        options=options,
+        notes=notes,
     )
 
 
@@ -415,8 +447,9 @@ def _balanced_truncation(A: np.ndarray, B: np.ndarray, C: np.ndarray, r: int) ->
     return Tl @ As @ Tr, Tl @ Bs, Cs @ Tr, s
 
 
-def reduce(result: HinfResult, order: int, gp: GeneralizedPlant | None = None,
-           slow_limit: float = 1e-2) -> ReductionResult:
+def reduce(
+    result: HinfResult, order: int, gp: GeneralizedPlant | None = None, slow_limit: float = 1e-2
+) -> ReductionResult:
     """Balanced truncation of the controller, keeping its unstable and slow part whole.
 
     Poles with Re s > -``slow_limit`` (the near-integrator of the W1 pole, any unstable pole)
@@ -443,14 +476,19 @@ def reduce(result: HinfResult, order: int, gp: GeneralizedPlant | None = None,
     K = result.matrices()
     n = K.A.shape[0]
     if not (0 <= order <= n):
-        raise ConfigError(None, "order", f"must be between 0 and {n}, got {order}",
-                          "give the reduced controller's order")
+        raise ConfigError(
+            None,
+            "order",
+            f"must be between 0 and {n}, got {order}",
+            "give the reduced controller's order",
+        )
     (As_, Bs_, Cs_), (Af, Bf, Cf) = _split_slow(K.A, K.B, K.C, slow_limit)
     ks = As_.shape[0]
     if order < ks:
         raise SynthesisError(
             f"order {order} is below the {ks} slow/unstable controller states that must be kept "
-            f"(poles with Re s > -{slow_limit} rad/s); ask for order >= {ks}")
+            f"(poles with Re s > -{slow_limit} rad/s); ask for order >= {ks}"
+        )
     Ar, Br, Cr, hsv = _balanced_truncation(Af, Bf, Cf, order - ks)
     A = scipy.linalg.block_diag(As_, Ar)
     B = np.vstack([Bs_, Br])
@@ -458,13 +496,13 @@ def reduce(result: HinfResult, order: int, gp: GeneralizedPlant | None = None,
     Kr = control.ss(A, B, C, K.D, inputs=["e"], outputs=["u_c"], name="hinf_reduced")
     if gp is None:
         popts = result.options.get("plant")
-        gp = build_generalized_plant(result.weights,
-                                     PlantOptions(**popts) if isinstance(popts, dict) else None)
+        gp = build_generalized_plant(
+            result.weights, PlantOptions(**popts) if isinstance(popts, dict) else None
+        )
     g = gp.unscaled()
     cl_full = lft(g.A, g.B, g.C, g.D, K.A, K.B, K.C, K.D, g.nu, g.ny)
     cl_red = lft(g.A, g.B, g.C, g.D, A, B, C, K.D, g.nu, g.ny)
     stable = is_stable(cl_red.A)
     full = hinf_norm(cl_full.A, cl_full.B, cl_full.C, cl_full.D).value
     red = hinf_norm(cl_red.A, cl_red.B, cl_red.C, cl_red.D).value if stable else math.inf
-    return ReductionResult(Kr, A.shape[0], ks, np.asarray(hsv), red, full, red / full - 1.0,
-                           stable)
+    return ReductionResult(Kr, A.shape[0], ks, np.asarray(hsv), red, full, red / full - 1.0, stable)

@@ -84,22 +84,37 @@ class RiccatiOptions:
 
     def __post_init__(self) -> None:
         if not (self.gamma_start > 0 and self.gamma_max >= self.gamma_start):
-            raise ConfigError(None, "gamma_start", "need 0 < gamma_start <= gamma_max",
-                              "give a large admissible start such as 1e3")
+            raise ConfigError(
+                None,
+                "gamma_start",
+                "need 0 < gamma_start <= gamma_max",
+                "give a large admissible start such as 1e3",
+            )
         if self.gtol < 0 or self.actol > 0:
-            raise ConfigError(None, "gtol/actol", "need gtol >= 0 and actol <= 0",
-                              "use gtol = 0 (sqrt(eps)) and actol = 0")
+            raise ConfigError(
+                None,
+                "gtol/actol",
+                "need gtol >= 0 and actol <= 0",
+                "use gtol = 0 (sqrt(eps)) and actol = 0",
+            )
         if self.job not in (1, 2, 3, 4):
             raise ConfigError(None, "job", f"unknown SB10AD job {self.job}", "use 1, 2, 3 or 4")
         if not (1.0 <= self.backoff <= self.max_backoff) or self.backoff_step <= 1.0:
-            raise ConfigError(None, "backoff",
-                              "need 1 <= backoff <= max_backoff and backoff_step > 1",
-                              "use backoff = 1.02, backoff_step = 1.02, max_backoff = 2")
+            raise ConfigError(
+                None,
+                "backoff",
+                "need 1 <= backoff <= max_backoff and backoff_step > 1",
+                "use backoff = 1.02, backoff_step = 1.02, max_backoff = 2",
+            )
         if not (self.time_limit_s > 0 and math.isfinite(self.time_limit_s)):
             raise ConfigError(None, "time_limit_s", "must be finite and > 0", "give seconds")
         if self.start_method not in START_METHODS:
-            raise ConfigError(None, "start_method", f"unknown {self.start_method!r}",
-                              f"use one of {', '.join(START_METHODS)}")
+            raise ConfigError(
+                None,
+                "start_method",
+                f"unknown {self.start_method!r}",
+                f"use one of {', '.join(START_METHODS)}",
+            )
 
 
 def _sb10_worker(conn: Any, payload: dict[str, Any]) -> None:
@@ -119,8 +134,21 @@ def _sb10_worker(conn: Any, payload: dict[str, Any]) -> None:
     t0 = time.perf_counter()
     while True:
         try:
-            res = slycot.sb10ad(n, m, p, ncon, nmeas, gamma, A, B, C, D, job=payload["job"],
-                                gtol=payload["gtol"], actol=payload["actol"])
+            res = slycot.sb10ad(
+                n,
+                m,
+                p,
+                ncon,
+                nmeas,
+                gamma,
+                A,
+                B,
+                C,
+                D,
+                job=payload["job"],
+                gtol=payload["gtol"],
+                actol=payload["actol"],
+            )
             break
         except SlycotError as exc:
             info = int(getattr(exc, "info", -1))
@@ -128,8 +156,9 @@ def _sb10_worker(conn: Any, payload: dict[str, Any]) -> None:
             if info in GAMMA_TOO_SMALL and gamma * 10 <= payload["gamma_max"]:
                 gamma *= 10.0
                 continue
-            out.update(error=str(exc).strip(), info=info, gamma=gamma,
-                       time_s=time.perf_counter() - t0)
+            out.update(
+                error=str(exc).strip(), info=info, gamma=gamma, time_s=time.perf_counter() - t0
+            )
             conn.send(out)
             conn.close()
             return
@@ -137,19 +166,39 @@ def _sb10_worker(conn: Any, payload: dict[str, Any]) -> None:
     gamma_est = float(res[0])
     out["gamma_est"] = gamma_est
     out["gamma_start_used"] = gamma
-    out["sb10ad"] = {"Ak": res[1], "Bk": res[2], "Ck": res[3], "Dk": res[4],
-                     "rcond": np.asarray(res[9], float)}
+    out["sb10ad"] = {
+        "Ak": res[1],
+        "Bk": res[2],
+        "Ck": res[3],
+        "Dk": res[4],
+        "rcond": np.asarray(res[9], float),
+    }
     levels = []
     for lvl in payload["levels"]:
         g = lvl * gamma_est
         t1 = time.perf_counter()
         try:
             Ak, Bk, Ck, Dk, rc = slycot.sb10fd(n, m, p, ncon, nmeas, g, A, B, C, D)
-            levels.append({"gamma": g, "Ak": Ak, "Bk": Bk, "Ck": Ck, "Dk": Dk,
-                           "rcond": np.asarray(rc, float), "time_s": time.perf_counter() - t1})
+            levels.append(
+                {
+                    "gamma": g,
+                    "Ak": Ak,
+                    "Bk": Bk,
+                    "Ck": Ck,
+                    "Dk": Dk,
+                    "rcond": np.asarray(rc, float),
+                    "time_s": time.perf_counter() - t1,
+                }
+            )
         except SlycotError as exc:
-            levels.append({"gamma": g, "info": int(getattr(exc, "info", -1)),
-                           "error": str(exc).strip(), "time_s": time.perf_counter() - t1})
+            levels.append(
+                {
+                    "gamma": g,
+                    "info": int(getattr(exc, "info", -1)),
+                    "error": str(exc).strip(),
+                    "time_s": time.perf_counter() - t1,
+                }
+            )
     out["levels"] = levels
     out["time_s"] = time.perf_counter() - t0
     conn.send(out)
@@ -191,15 +240,23 @@ def solve_riccati(gp: GeneralizedPlant, options: RiccatiOptions | None = None) -
         levels.append(b)
         b *= opts.backoff_step
     payload = {
-        "A": np.asfortranarray(gp.A), "B": np.asfortranarray(gp.B),
-        "C": np.asfortranarray(gp.C), "D": np.asfortranarray(gp.D),
-        "ncon": gp.nu, "nmeas": gp.ny, "gamma_start": opts.gamma_start,
-        "gamma_max": opts.gamma_max, "gtol": opts.gtol, "actol": opts.actol, "job": opts.job,
+        "A": np.asfortranarray(gp.A),
+        "B": np.asfortranarray(gp.B),
+        "C": np.asfortranarray(gp.C),
+        "D": np.asfortranarray(gp.D),
+        "ncon": gp.nu,
+        "nmeas": gp.ny,
+        "gamma_start": opts.gamma_start,
+        "gamma_max": opts.gamma_max,
+        "gtol": opts.gtol,
+        "actol": opts.actol,
+        "job": opts.job,
         "levels": levels if opts.backoff > 1.0 else levels[1:],
     }
     t0 = time.perf_counter()
-    out = run_with_deadline(_sb10_worker, payload, opts.time_limit_s, opts.start_method,
-                            what="SLICOT SB10AD/SB10FD")
+    out = run_with_deadline(
+        _sb10_worker, payload, opts.time_limit_s, opts.start_method, what="SLICOT SB10AD/SB10FD"
+    )
     wall = time.perf_counter() - t0
     if "error" in out:
         info = out.get("info", -1)
@@ -208,7 +265,8 @@ def solve_riccati(gp: GeneralizedPlant, options: RiccatiOptions | None = None) -
             raise SynthesisError(
                 f"SB10AD: {cond}; no admissible controller up to gamma = {out.get('gamma'):g} "
                 f"(gamma_max = {opts.gamma_max:g}): the weights cannot be met by any "
-                f"stabilizing controller at that level. Relax the weights or raise gamma_max")
+                f"stabilizing controller at that level. Relax the weights or raise gamma_max"
+            )
         raise SynthesisError(f"SB10AD (info = {info}): {cond}")
     gamma_est = float(out["gamma_est"])
     candidates: list[tuple[float, dict[str, Any], str]] = []
@@ -218,37 +276,57 @@ def solve_riccati(gp: GeneralizedPlant, options: RiccatiOptions | None = None) -
         if "error" not in lvl:
             candidates.append((lvl["gamma"], lvl, "sb10fd"))
     if not candidates:
-        raise SynthesisError(f"SB10FD failed at every back-off level up to "
-                             f"{opts.max_backoff:g} x gamma_opt = {gamma_est:g}")
+        raise SynthesisError(
+            f"SB10FD failed at every back-off level up to "
+            f"{opts.max_backoff:g} x gamma_opt = {gamma_est:g}"
+        )
     rc_ad = out["sb10ad"]["rcond"]
     notes: list[str] = []
     if out["attempts"]:
-        notes.append(f"gamma_start raised to {out['gamma_start_used']:g} "
-                     f"after SB10AD reported it too small")
+        notes.append(
+            f"gamma_start raised to {out['gamma_start_used']:g} after SB10AD reported it too small"
+        )
     last: HinfResult | None = None
     for g, cand, which in candidates:
         rc = cand["rcond"]
         cond = {
-            "rcond_control_transform": float(rc[0]), "rcond_measurement_transform": float(rc[1]),
-            "rcond_x_riccati": float(rc[2]), "rcond_y_riccati": float(rc[3]),
-            "sb10ad_rcond_x_riccati": float(rc_ad[2]), "sb10ad_rcond_y_riccati": float(rc_ad[3]),
+            "rcond_control_transform": float(rc[0]),
+            "rcond_measurement_transform": float(rc[1]),
+            "rcond_x_riccati": float(rc[2]),
+            "rcond_y_riccati": float(rc[3]),
+            "sb10ad_rcond_x_riccati": float(rc_ad[2]),
+            "sb10ad_rcond_y_riccati": float(rc_ad[3]),
         }
         res = make_result(
-            gp, cand["Ak"], cand["Bk"], cand["Ck"], cand["Dk"], gamma=g, gamma_opt=gamma_est,
-            method="riccati", solve_time_s=float(out.get("time_s", wall)), conditioning=cond,
-            options={"plant": asdict(gp.options) if gp.options else None,
-                     "solver": asdict(opts), "controller_from": which,
-                     "backoff_used": g / gamma_est},
+            gp,
+            cand["Ak"],
+            cand["Bk"],
+            cand["Ck"],
+            cand["Dk"],
+            gamma=g,
+            gamma_opt=gamma_est,
+            method="riccati",
+            solve_time_s=float(out.get("time_s", wall)),
+            conditioning=cond,
+            options={
+                "plant": asdict(gp.options) if gp.options else None,
+                "solver": asdict(opts),
+                "controller_from": which,
+                "backoff_used": g / gamma_est,
+            },
             notes=tuple(notes),
         )
         last = res
         if res.stable and res.hinf_norm <= g * (1.0 + opts.verify_rtol):
             return res
-        notes.append(f"{which} at gamma = {g:.6g} rejected: stable = {res.stable}, "
-                     f"recomputed norm = {res.hinf_norm:.6g}")
+        notes.append(
+            f"{which} at gamma = {g:.6g} rejected: stable = {res.stable}, "
+            f"recomputed norm = {res.hinf_norm:.6g}"
+        )
     raise SynthesisError(
         f"no SLICOT controller passed the independent check (closed loop stable and norm <= "
         f"gamma (1 + {opts.verify_rtol:g})) up to back-off {opts.max_backoff:g}; last: "
         f"stable = {last.stable if last else None}, norm = "
         f"{last.hinf_norm if last else math.nan:.6g}. Try another state_scaling or a larger "
-        f"max_backoff")
+        f"max_backoff"
+    )

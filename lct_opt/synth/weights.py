@@ -59,20 +59,33 @@ class WeightSpec:
         for name in ("lfg", "hfg"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int | float) or math.isnan(v) or v < 0:
-                raise ConfigError(None, name, f"must be a number >= 0 (inf allowed), got {v!r}",
-                                  "give the gain as an absolute value, not in dB")
+                raise ConfigError(
+                    None,
+                    name,
+                    f"must be a number >= 0 (inf allowed), got {v!r}",
+                    "give the gain as an absolute value, not in dB",
+                )
         if self.crossover is None:
             if self.lfg != self.hfg or math.isinf(self.lfg):
-                raise ConfigError(None, "crossover", "missing for a non-constant weight",
-                                  "give the 0 dB frequency in rad/s, or set lfg == hfg (finite)")
+                raise ConfigError(
+                    None,
+                    "crossover",
+                    "missing for a non-constant weight",
+                    "give the 0 dB frequency in rad/s, or set lfg == hfg (finite)",
+                )
             return
         if not (math.isfinite(self.crossover) and self.crossover > 0):
-            raise ConfigError(None, "crossover", f"must be finite and > 0, got {self.crossover}",
-                              "give the 0 dB frequency in rad/s")
+            raise ConfigError(
+                None,
+                "crossover",
+                f"must be finite and > 0, got {self.crossover}",
+                "give the 0 dB frequency in rad/s",
+            )
         lo, hi = self.lfg, self.hfg
         if not ((lo < 1.0 < hi) or (hi < 1.0 < lo)):
             raise ConfigError(
-                None, "lfg/hfg",
+                None,
+                "lfg/hfg",
                 f"a first-order weight with |W(j wc)| = 1 needs LFG < 1 < HFG or HFG < 1 < LFG, "
                 f"got LFG = {lo}, HFG = {hi}",
                 "put the 0 dB level between the two asymptotes, or use a constant weight",
@@ -144,8 +157,7 @@ class WeightSpec:
             )
         hi, lo = self.hfg, self.lfg
         # W = h + (l - h) p / (s + p)
-        return (np.array([[-p]]), np.array([[1.0]]), np.array([[(lo - hi) * p]]),
-                np.array([[hi]]))
+        return (np.array([[-p]]), np.array([[1.0]]), np.array([[(lo - hi) * p]]), np.array([[hi]]))
 
     def to_statespace(self, name: str = "W") -> control.StateSpace:
         """The weight as a ``control.StateSpace`` (see :meth:`to_ss`)."""
@@ -153,8 +165,12 @@ class WeightSpec:
         return control.ss(A, B, C, D, name=name)
 
     def as_dict(self) -> dict[str, Any]:
-        return {"lfg": self.lfg, "hfg": self.hfg, "crossover": self.crossover,
-                "source": self.source}
+        return {
+            "lfg": self.lfg,
+            "hfg": self.hfg,
+            "crossover": self.crossover,
+            "source": self.source,
+        }
 
 
 @dataclass(frozen=True)
@@ -205,9 +221,12 @@ class HinfWeights:
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> HinfWeights:
         def one(x: dict[str, Any]) -> WeightSpec:
-            return WeightSpec(float(x["lfg"]), float(x["hfg"]),
-                              None if x.get("crossover") is None else float(x["crossover"]),
-                              str(x.get("source", "")))
+            return WeightSpec(
+                float(x["lfg"]),
+                float(x["hfg"]),
+                None if x.get("crossover") is None else float(x["crossover"]),
+                str(x.get("source", "")),
+            )
 
         p = d.get("path")
         return cls(one(d["W1"]), one(d["W2"]), one(d["W3"]), None if p is None else Path(p))
@@ -220,8 +239,11 @@ def _gain(tab: Fields, key: str) -> float:
         raise tab.error(key, "missing", f"add '{key} = <gain>' (absolute, not dB; inf allowed)")
     val = tab.data[key]
     if isinstance(val, bool) or not isinstance(val, int | float) or math.isnan(val) or val < 0:
-        raise tab.error(key, f"expected a gain >= 0, got {val!r}",
-                        "write a plain non-negative number (absolute, not dB) or inf")
+        raise tab.error(
+            key,
+            f"expected a gain >= 0, got {val!r}",
+            "write a plain non-negative number (absolute, not dB) or inf",
+        )
     return float(val)
 
 
@@ -280,8 +302,9 @@ def load_weights(path: str | Path | None = None) -> HinfWeights:
     return HinfWeights(w1, w2, w3, path=p)
 
 
-def plot_weights(weights: HinfWeights, path: str | Path,
-                 w_range: tuple[float, float] = (1e-4, 1e6)) -> Path:
+def plot_weights(
+    weights: HinfWeights, path: str | Path, w_range: tuple[float, float] = (1e-4, 1e6)
+) -> Path:
     """Bode magnitude of W1 and W3 (as the paper's Fig. 11), written to a PNG.
 
     Parameters
