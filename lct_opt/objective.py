@@ -126,12 +126,19 @@ class TuningObjective:
         return self.evaluate_gains(self.gains(u))
 
     # -- smoothed value and gradient -----------------------------------------------------
-    def value_and_jacobian(self, u: np.ndarray, smooth_eps: float) -> tuple[np.ndarray, np.ndarray]:
+    def value_and_jacobian(
+        self, u: np.ndarray, smooth_eps: float, smooth_rel: float = 0.25
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Per-scenario mean RMS (arcsec) with the smoothed switch, and d/du, (S,), (S, d).
 
-        Returns NaN rows for scenarios whose smoothed run diverges.
+        The sigmoid width is eps = min(smooth_eps, smooth_rel * delta_h) deg, so a small
+        threshold is not blurred away; where the relative width is active its dependence on
+        delta_h is part of the gradient. Returns NaN rows for scenarios whose smoothed run
+        diverges.
         """
         gains = self.gains(u)
+        rel_active = smooth_rel * gains.delta_h < smooth_eps
+        eps = smooth_rel * gains.delta_h if rel_active else smooth_eps
         names = self.spec.names
         need_qr = any(n in ("Q", "R") for n in names)
         if need_qr:
@@ -143,7 +150,7 @@ class TuningObjective:
         F = np.zeros(len(self.scenarios))
         Jac = np.zeros((len(self.scenarios), len(names)))
         for s, (sc, sim, W) in enumerate(zip(self.scenarios, self.sims, self.winds, strict=True)):
-            inp = setup.inputs(self.model, sc, smooth_eps=smooth_eps)
+            inp = setup.inputs(self.model, sc, smooth_eps=eps)
             acc_f, acc_g = 0.0, np.zeros(len(names))
             for k in range(W.shape[0]):
                 J, dc, dk1 = sim.objective(inp, W[k], sc.window)
@@ -156,6 +163,8 @@ class TuningObjective:
                 for j, name in enumerate(names):
                     if name in C_PARAMS:
                         g = dc[CI[name]]
+                        if name == "delta_h" and rel_active:
+                            g += smooth_rel * dc[CI["smooth_eps"]]
                     else:
                         row = 0 if name == "Q" else 1
                         g = float(dk1 @ dK1[row]) + dc[CI["K_r"]] * dKr[row]

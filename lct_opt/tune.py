@@ -236,26 +236,70 @@ class _VectorCallback(ca.Callback):
         return self._jac_cb
 
 
+SWITCH_PARAMS = ("delta_h",)
+"""Parameters that move the CSP switch time (held in an exact-switch polish)."""
+
+
+class _EvaluationBudget(Exception):
+    """Raised inside the IPOPT callback when the polish has used its evaluations."""
+
+
 def _polish_ipopt(
     obj: TuningObjective, spec: TuningSpec, x0: np.ndarray, progress: ProgressFn | None
 ) -> tuple[np.ndarray, dict]:
-    """IPOPT on the smoothed objective with the exact gradient (L-BFGS Hessian)."""
+    """IPOPT on the smoothed objective with the exact gradient (L-BFGS Hessian).
+
+    Bounded by iterations and by a deterministic budget of objective evaluations (a line
+    search that meets diverging runs can otherwise call the objective many times per
+    iteration); on exhausting the budget the best point seen is returned.
+    """
     opt = spec.optimizer
     cache: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
+    seen = {"n": 0, "best_f": np.inf, "best_x": x0.copy()}
+    worst = spec.objective == "worst" and len(obj.scenarios) > 1
+    if opt.polish_switch == "exact":
+        # The switch time depends on delta_h (and the hysteresis) only: with the exact switch
+        # the objective is smooth in the other parameters, and delta_h stays where the global
+        # stage put it. A sigmoid of width 1e-9 deg is the exact switch to working precision.
+        free = np.array([p.name not in SWITCH_PARAMS for p in spec.params])
+        eps, rel = 1e-9, 1.0
+    else:
+        free = np.ones(len(spec.params), dtype=bool)
+        eps, rel = opt.smooth_eps, opt.smooth_rel
+    x_full = x0.copy()
 
-    def fun(u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        key = u.tobytes()
+    def fun(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        key = v.tobytes()
         if key not in cache:
-            F, J = obj.value_and_jacobian(np.clip(u, 0.0, 1.0), opt.smooth_eps)
+            if seen["n"] >= opt.ipopt_evals:
+                raise _EvaluationBudget
+            uc = x_full.copy()
+            uc[free] = np.clip(v, 0.0, 1.0)
+            F, J = obj.value_and_jacobian(uc, eps, rel)
+            J = J[:, free]
+            seen["n"] += 1
             if not np.all(np.isfinite(F)):
                 F = np.full_like(F, np.nan)
+            else:
+                agg = float(np.max(F) if worst else np.mean(F))
+                if agg < seen["best_f"]:
+                    seen["best_f"], seen["best_x"] = agg, uc.copy()
             cache.clear()
             cache[key] = (F, J)
             if progress:
                 progress({"stage": "ipopt", "grads": obj.n_grads, "smoothed": float(np.nanmean(F))})
         return cache[key]
 
-    d, S = len(x0), len(obj.scenarios)
+    d, S = int(free.sum()), len(obj.scenarios)
+    if d == 0:
+        return x0, {
+            "stage": "ipopt",
+            "status": "nothing to polish",
+            "iterations": 0,
+            "gradient_evaluations": 0,
+            "smoothed_objective": float("nan"),
+        }
+    v0 = x0[free]
     cb = _VectorCallback("lct_tune_obj", fun, d, S)
     u = ca.MX.sym("u", d)
     F = cb(u)
@@ -268,29 +312,36 @@ def _polish_ipopt(
         "ipopt.tol": 1e-8,
         "ipopt.acceptable_tol": 1e-5,
     }
-    if spec.objective == "worst" and S > 1:
-        t = ca.MX.sym("t")
-        nlp = {"x": ca.vertcat(u, t), "f": t, "g": F - t}
-        f0 = fun(x0)[0]
-        solver = ca.nlpsol("lct_polish", "ipopt", nlp, ipopt_opts)
-        sol = solver(
-            x0=np.r_[x0, np.nanmax(f0)],
-            lbx=np.r_[np.zeros(d), -np.inf],
-            ubx=np.r_[np.ones(d), np.inf],
-            ubg=0.0,
-        )
-        x = np.array(sol["x"]).ravel()[:d]
-    else:
-        nlp = {"x": u, "f": ca.sum1(F) / S}
-        solver = ca.nlpsol("lct_polish", "ipopt", nlp, ipopt_opts)
-        sol = solver(x0=x0, lbx=0.0, ubx=1.0)
-        x = np.array(sol["x"]).ravel()
-    stats = solver.stats()
-    return np.clip(x, 0.0, 1.0), {
+    status, iters = "Solve_Succeeded", None
+    try:
+        if worst:
+            t = ca.MX.sym("t")
+            nlp = {"x": ca.vertcat(u, t), "f": t, "g": F - t}
+            f0 = fun(x0)[0]
+            solver = ca.nlpsol("lct_polish", "ipopt", nlp, ipopt_opts)
+            solver(
+                x0=np.r_[x0, np.nanmax(f0)],
+                lbx=np.r_[np.zeros(d), -np.inf],
+                ubx=np.r_[np.ones(d), np.inf],
+                ubg=0.0,
+            )
+        else:
+            solver = ca.nlpsol("lct_polish", "ipopt", {"x": u, "f": ca.sum1(F) / S}, ipopt_opts)
+            solver(x0=v0, lbx=0.0, ubx=1.0)
+        stats = solver.stats()
+        status, iters = stats.get("return_status"), stats.get("iter_count")
+    except RuntimeError as exc:
+        if seen["n"] < opt.ipopt_evals:
+            raise
+        status = f"evaluation budget ({opt.ipopt_evals}) used: {type(exc).__name__}"
+    return seen["best_x"], {
         "stage": "ipopt",
-        "status": stats.get("return_status"),
-        "iterations": stats.get("iter_count"),
-        "smoothed_objective": float(sol["f"]),
+        "switch": opt.polish_switch,
+        "polished": [p.name for p, f in zip(spec.params, free, strict=True) if f],
+        "status": status,
+        "iterations": iters,
+        "gradient_evaluations": int(seen["n"]),
+        "smoothed_objective": float(seen["best_f"]),
     }
 
 

@@ -78,8 +78,18 @@ class OptimizerSpec:
         CMA-ES initial step in the unit box.
     ipopt_iter : int
         IPOPT iteration limit.
+    ipopt_evals : int
+        Budget of objective-and-gradient evaluations of the IPOPT stage (deterministic, unlike
+        a time limit); the best point seen is kept when it runs out.
     smooth_eps : float
         CSP sigmoid width for the gradient phase, deg.
+    smooth_rel : float
+        Cap of the sigmoid width relative to delta_h: eps = min(smooth_eps, smooth_rel delta_h).
+    polish_switch : str
+        ``"exact"``: the IPOPT stage keeps the exact switch and holds delta_h (which alone
+        moves the switch time) at the global stage's value; ``"smooth"``: the sigmoid switch,
+        with delta_h polished too. Blending the H-inf and P commands across the sigmoid can
+        destabilise the loop for high-gain sets, so "exact" is the default.
     seed : int
         Seed of the global optimiser.
     """
@@ -89,7 +99,10 @@ class OptimizerSpec:
     popsize: int = 0
     sigma0: float = 0.25
     ipopt_iter: int = 30
+    ipopt_evals: int = 60
     smooth_eps: float = 0.02
+    smooth_rel: float = 0.25
+    polish_switch: str = "exact"
     seed: int = 1
 
 
@@ -255,7 +268,10 @@ def load_tuning_spec(path: str | Path | None = None) -> TuningSpec:
         popsize=otab.integer("popsize", 0),
         sigma0=otab.number("sigma0", 0.25, positive=True),
         ipopt_iter=otab.integer("ipopt_iter", 30),
+        ipopt_evals=otab.integer("ipopt_evals", 60),
         smooth_eps=otab.number("smooth_eps", 0.02, positive=True, unit="deg"),
+        smooth_rel=otab.number("smooth_rel", 0.25, positive=True),
+        polish_switch=otab.string("polish_switch", "exact", ("exact", "smooth")),
         seed=otab.integer("seed", 1),
     )
     otab.reject_unknown()
