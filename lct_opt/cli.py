@@ -363,6 +363,21 @@ def cmd_export_c(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_embedded(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from .embedded import embedded_grid, write_embedded
+    from .params import load_model
+
+    model = load_model(args.model)
+    seeds = list(range(args.seeds))
+    cells = embedded_grid([Path(g) for g in args.gains], model, seeds)
+    files = write_embedded(cells, args.out, seeds, model)
+    text = Path(files[0]).read_text() + "\nwrote:\n" + "\n".join(f"  {f}" for f in files)
+    _emit({"cells": [c.__dict__ for c in cells], "files": [str(f) for f in files]}, args.json, text)
+    return 0
+
+
 def _add_sampling(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("sampled-data controller (default: ideal, at the plant step)")
     g.add_argument("--rate", type=float, default=None, help="controller rate, Hz")
@@ -494,6 +509,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true")
     p.add_argument("--no-check", action="store_true", help="skip the gcc build and replay")
     p.set_defaults(func=cmd_export_c)
+
+    p = sub.add_parser("embedded", help="RMS against controller rate and encoder resolution")
+    _add_common(p)
+    p.add_argument("--gains", nargs="+", required=True, help="JSON gain sets")
+    p.add_argument("--seeds", type=int, default=4)
+    p.add_argument("--out", default="results/embedded")
+    p.set_defaults(func=cmd_embedded)
 
     p = sub.add_parser("compare", help="the paper's 4-controller x 9-wind comparison")
     _add_common(p)
