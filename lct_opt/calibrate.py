@@ -85,6 +85,7 @@ class CalibrationResult:
             f"targets_arcsec = {{ {tgt} }}\n"
             f"achieved_arcsec = {{ {ach} }}\n"
             f"max_relative_residual = {self.residual:.3e}\n"
+            f"converged = {'true' if self.converged else 'false'}   # both targets within 0.1 %\n"
             f'base_model_hash = "{model.hash}"\n'
             + "".join(
                 f"\n[provenance.gains.{n!r}]\n".replace("'", '"')

@@ -215,9 +215,12 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     )
     if spec is not None:
         lines.append(f"DOB-CPC gains tuned inside the fit ({args.rounds} rounds, spec {spec.path})")
+    if not res.converged:
+        lines.append("the paper's two values are NOT both reproduced: the overlay holds the "
+                     "least-squares compromise (see max relative residual)")
     lines.append(f"wrote {path}" if path else "dry run: nothing written")
     _emit(d, args.json, "\n".join(lines))
-    return 0 if res.converged else 5
+    return 0
 
 
 def cmd_synth(args: argparse.Namespace) -> int:
