@@ -240,10 +240,6 @@ SWITCH_PARAMS = ("delta_h",)
 """Parameters that move the CSP switch time (held in an exact-switch polish)."""
 
 
-class _EvaluationBudget(Exception):
-    """Raised inside the IPOPT callback when the polish has used its evaluations."""
-
-
 def _polish_ipopt(
     obj: TuningObjective, spec: TuningSpec, x0: np.ndarray, progress: ProgressFn | None
 ) -> tuple[np.ndarray, dict]:
@@ -272,7 +268,10 @@ def _polish_ipopt(
         key = v.tobytes()
         if key not in cache:
             if seen["n"] >= opt.ipopt_evals:
-                raise _EvaluationBudget
+                # Budget used: answer "cannot evaluate" at no cost, so IPOPT stops its line
+                # search; the best point seen is what the stage returns.
+                n_s = len(obj.scenarios)
+                return np.full(n_s, np.nan), np.zeros((n_s, int(free.sum())))
             uc = x_full.copy()
             uc[free] = np.clip(v, 0.0, 1.0)
             F, J = obj.value_and_jacobian(uc, eps, rel)

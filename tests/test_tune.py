@@ -64,7 +64,7 @@ seed = 3
 
 @pytest.fixture(scope="module")
 def model():
-    return load_model()
+    return load_model(calibration=False)  # physical wind constants: independent of calibrate
 
 
 @pytest.fixture(scope="module")
@@ -112,7 +112,8 @@ def test_tuning_improves_heldout_rms(spec, model):
     held = _objective(small, model, seeds=small.heldout_seeds)
     res = tune(obj, held)
     base, tuned = res.baseline_heldout, res.heldout
-    # Default gain set: 1.1 to 1.5 arcsec held-out on v15-a6 (see results/gains/summary.md).
+    # Default gain set on the physical wind constants: 1.1 to 1.5 arcsec held-out on v15-a6
+    # with these seeds (measured by this test; the calibrated model gives larger numbers).
     assert 0.8 < base < 2.0
     assert tuned < 0.9 * base, (tuned, base)
     assert res.objective <= res.baseline_objective
