@@ -3,7 +3,12 @@
 The curated public API; submodules hold the rest (see the README's layout).
 """
 
+import os
 from importlib.metadata import PackageNotFoundError, version
+
+# The toolbox works on many small matrices, where BLAS threads cost more than they give
+# and fight the process pool of sweeps; a user's own setting wins.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 from .closed_loop import CONTROLLER_NAMES, LoopStructure, Sampling
 from .errors import ConfigError, LctOptError, SimulationError, SynthesisError

@@ -548,6 +548,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--spec", default=None, help="tuning spec for --tune")
     p.add_argument("--rounds", type=int, default=2, help="tune/fit rounds with --tune")
     p.set_defaults(func=cmd_calibrate)
+
+    from .cli_analysis import add_analysis_commands
+
+    add_analysis_commands(sub)
     return ap
 
 
