@@ -550,8 +550,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_calibrate)
 
     from .cli_analysis import add_analysis_commands
+    from .cli_sweep import add_sweep_commands
 
     add_analysis_commands(sub)
+    add_sweep_commands(sub)
     return ap
 
 

@@ -389,7 +389,8 @@ def tune(
         x_best, f_best = state["best_x"], state["best_f"]
         stages = state["stages"]
     elif method in ("two-stage", "cma", "de"):
-        glob = _global_de if method == "de" else _global_cma
+        # CMA-ES needs two dimensions at least; one parameter goes to differential evolution.
+        glob = _global_de if (method == "de" or len(x0) < 2) else _global_cma
         xg, fg, info = glob(obj, spec, x0, ck, progress)
         stages.append(info)
         if fg < f_best:

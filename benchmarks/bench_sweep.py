@@ -1,0 +1,225 @@
+"""Sweep throughput: serial vs the local process pool vs Dask, on the same workload.
+
+The workload is one sweep spec (written to a temporary folder): the four controllers on a
+wind grid of the 20 s v15-a6 settings, every cell computed afresh (a new output folder per
+repeat, so nothing comes from the cache). Each executor is started once and warmed up by one
+untimed sweep (imports, shared objects loaded in every worker); the timed repeats are
+interleaved (serial, local, dask, serial, ...) and the figures are their medians.
+
+Reported:
+
+* throughput in closed-loop runs per second, and per second per core;
+* parallel efficiency = throughput_parallel / (n_workers * throughput_serial), target >= 80 %;
+* the Dask per-task overhead: the median over repeats of (wall time / n) for n no-op tasks
+  mapped and gathered, and the median round trip of one no-op task; the same for the pool;
+* the CPU share: the workers' CPU time / (n_workers * wall time); well below 100 % means the
+  cores were shared with other work during the measurement (the efficiency then says more
+  about the machine than about the executor);
+* the per-batch overhead: the median, for one real task of the workload sent alone, of its
+  wall time through the executor minus its compute time in the worker;
+* the batch size the sweep uses (lct_opt.sweep.BATCH_RUNS) and why.
+
+Run::
+
+    python benchmarks/bench_sweep.py            # table
+    python benchmarks/bench_sweep.py --json     # the same numbers as JSON
+    python benchmarks/bench_sweep.py --quick    # a smaller grid, one repeat
+
+The machine may be shared and noisy: compare the medians, and the ratios more than the times.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+from lct_opt.executors import DaskExecutor, Executor, ExecutorOptions, LocalExecutor
+from lct_opt.params import load_model
+from lct_opt.sweep import (
+    BATCH_RUNS,
+    BatchTask,
+    SweepOptions,
+    make_batches,
+    plan_cells,
+    run_batch,
+    run_sweep,
+)
+from lct_opt.sweep_spec import SweepSpec, load_sweep_spec
+
+TARGET_EFFICIENCY = 0.80
+"""Target parallel efficiency on the cores of this machine."""
+
+NOOP_TASKS = 200
+"""No-op tasks per overhead measurement."""
+
+
+def _spec(folder: Path, n_speeds: int, n_gusts: int, seeds: int) -> SweepSpec:
+    text = f"""
+controllers = ["p", "hinf", "p+lqrdob", "hinf+lqrdob"]
+[sweep]
+name = "bench"
+base_scenario = "v15-a6"
+seeds = {seeds}
+[grid]
+mean_speed = {{ start = 6.0, stop = 24.0, num = {n_speeds} }}
+gust_amplitude = {{ start = 1.0, stop = 11.0, num = {n_gusts} }}
+"""
+    p = folder / "bench.toml"
+    p.write_text(text)
+    return load_sweep_spec(p)
+
+
+def _noop(x: int) -> int:
+    return x
+
+
+def _task_overhead(ex: Executor, repeats: int) -> dict[str, float]:
+    """Median wall time per no-op task (n mapped at once) and of one round trip, s."""
+    per_task, single = [], []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        ex.map(_noop, list(range(NOOP_TASKS)))
+        per_task.append((time.perf_counter() - t0) / NOOP_TASKS)
+        for i in range(10):
+            t0 = time.perf_counter()
+            ex.map(_noop, [i])
+            single.append(time.perf_counter() - t0)
+    return {"per_task_s": statistics.median(per_task), "round_trip_s": statistics.median(single)}
+
+
+def _batch_overhead(ex: Executor, task: BatchTask, repeats: int) -> float:
+    """Median over repeats of (wall time of one real task through ``ex`` - its compute), s.
+
+    This is what a task costs beyond its simulation: pickling the task (model, scenarios,
+    gains, H-inf matrices), scheduling, the worker's call and sending the scores back.
+    """
+    out = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        (outcome,) = ex.map(run_batch, [task])
+        out.append(time.perf_counter() - t0 - outcome.compute_s)
+    return statistics.median(out)
+
+
+def _sweep_once(ex: Executor, spec: SweepSpec, out: Path, kind: str, workers: int) -> dict:
+    res = run_sweep(spec, out, SweepOptions(ExecutorOptions(kind, workers=workers)), executor=ex)
+    s = res.stats
+    return {"wall_s": s.wall_s, "runs": s.runs_computed, "tasks": s.batches, "cpu_s": s.cpu_s}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--json", action="store_true")
+    ap.add_argument("--quick", action="store_true", help="smaller grid, one repeat")
+    ap.add_argument("--workers", type=int, default=0, help="parallel workers (0: cores)")
+    args = ap.parse_args()
+    workers = args.workers or (os.cpu_count() or 1)
+    repeats = 1 if args.quick else 3
+    load0 = os.getloadavg()
+    out: dict = {"workers": workers, "repeats": repeats}
+    with tempfile.TemporaryDirectory(prefix="bench_sweep_") as d:
+        tmp = Path(d)
+        spec = _spec(tmp, 4, 3, 4) if args.quick else _spec(tmp, 8, 6, 4)
+        out["runs_per_sweep"] = spec.n_runs
+        model = load_model()
+        first_task = make_batches(plan_cells(spec, model), model)[0][0]
+        execs: dict[str, tuple[Executor, int]] = {"serial": (Executor(), 1)}
+        execs["local"] = (LocalExecutor(workers), workers)
+        try:
+            execs["dask"] = (DaskExecutor(workers), workers)
+        except ImportError as exc:  # MissingExtraError: the dask extra is not installed
+            out["dask"] = {"skipped": str(exc)}
+        try:
+            for kind, (ex, n) in execs.items():  # untimed: imports and shared objects
+                _sweep_once(ex, spec, tmp / f"warm-{kind}", kind, n)
+            walls: dict[str, list[float]] = {k: [] for k in execs}
+            share: dict[str, list[float]] = {k: [] for k in execs}
+            for r in range(repeats):  # interleaved, so that a change of load hits all alike
+                for kind, (ex, n) in execs.items():
+                    got = _sweep_once(ex, spec, tmp / f"{kind}-{r}", kind, n)
+                    walls[kind].append(got["wall_s"])
+                    share[kind].append(got["cpu_s"] / (n * got["wall_s"]))
+                    out.setdefault(kind, {}).update(runs=got["runs"], tasks=got["tasks"])
+            for kind, (ex, n) in execs.items():
+                wall = statistics.median(walls[kind])
+                runs = out[kind]["runs"]
+                out[kind].update(
+                    wall_s=wall,
+                    runs_per_s=runs / wall,
+                    runs_per_s_per_core=runs / wall / n,
+                    cpu_share=statistics.median(share[kind]),
+                )
+                if kind != "serial":
+                    out[kind].update(_task_overhead(ex, repeats))
+                    out[kind]["per_batch_overhead_s"] = _batch_overhead(ex, first_task, repeats)
+        finally:
+            for ex, _ in execs.values():
+                ex.close()
+    out["load_average_1min"] = [load0[0], os.getloadavg()[0]]
+    base = out["serial"]["runs_per_s"]
+    for k in ("local", "dask"):
+        if "runs_per_s" in out.get(k, {}):
+            out[k]["efficiency"] = out[k]["runs_per_s"] / (workers * base)
+    run_ms = 1e3 / base
+    task_s = BATCH_RUNS * run_ms / 1e3
+    dask_ovh = out.get("dask", {}).get("per_batch_overhead_s")
+    out["batch"] = {
+        "batch_runs": BATCH_RUNS,
+        "serial_ms_per_run": run_ms,
+        "task_s": task_s,
+        "task_over_dask_batch_overhead": None if not dask_ovh else task_s / dask_ovh,
+    }
+    if args.json:
+        print(json.dumps(out, indent=2))
+        return
+    print(
+        f"workload: {spec.n_runs} closed-loop runs of 20 s (4 controllers, "
+        f"{len(spec.mean_speeds)} x {len(spec.gust_amplitudes)} winds, {len(spec.seeds)} seeds); "
+        f"{workers} workers; median of {repeats}; 1-min load average "
+        f"{out['load_average_1min'][0]:.1f} before, {out['load_average_1min'][1]:.1f} after"
+    )
+    print(
+        f"{'executor':8s} {'wall s':>8s} {'runs/s':>8s} {'runs/s/core':>12s} {'eff.':>6s} "
+        f"{'tasks':>6s} {'CPU share':>9s} {'no-op task':>11s} {'round trip':>11s} "
+        f"{'per batch':>10s}"
+    )
+    for k in ("serial", "local", "dask"):
+        r = out.get(k, {})
+        if "skipped" in r:
+            print(f"{k:8s} skipped: {r['skipped']}")
+            continue
+        eff = f"{100 * r['efficiency']:.0f} %" if "efficiency" in r else "—"
+        noop = f"{1e3 * r['per_task_s']:.2f} ms" if "per_task_s" in r else "—"
+        rt = f"{1e3 * r['round_trip_s']:.2f} ms" if "round_trip_s" in r else "—"
+        pb = f"{1e3 * r['per_batch_overhead_s']:.1f} ms" if "per_batch_overhead_s" in r else "—"
+        print(
+            f"{k:8s} {r['wall_s']:8.2f} {r['runs_per_s']:8.1f} {r['runs_per_s_per_core']:12.1f} "
+            f"{eff:>6s} {r['tasks']:6d} {100 * r['cpu_share']:8.0f}% {noop:>11s} {rt:>11s} "
+            f"{pb:>10s}"
+        )
+    b = out["batch"]
+    ratio = b["task_over_dask_batch_overhead"]
+    print(
+        f"\nbatch size: {BATCH_RUNS} runs per task (lct_opt.sweep.BATCH_RUNS) = about "
+        f"{b['task_s']:.2f} s of simulation at {b['serial_ms_per_run']:.1f} ms per run"
+        + (f", {ratio:.0f} x the Dask per-batch overhead" if ratio else "")
+        + "; long enough that the overhead is negligible, short enough that a 1000-cell sweep "
+        "still makes ~100 tasks to balance over the workers and to checkpoint at."
+    )
+    for k in ("local", "dask"):
+        e = out.get(k, {}).get("efficiency")
+        if e is not None:
+            verdict = "meets" if e >= TARGET_EFFICIENCY else "misses"
+            print(
+                f"{k}: parallel efficiency {100 * e:.0f} % ({verdict} the "
+                f"{100 * TARGET_EFFICIENCY:.0f} % target)"
+            )
+
+
+if __name__ == "__main__":
+    main()
