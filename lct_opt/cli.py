@@ -137,7 +137,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
 def cmd_compare(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from .compare import judge_claims, run_comparison
+    from .compare import judge_claims, run_comparison, tuned_gains
     from .compare_report import (
         claims_text,
         error_trace_figures,
@@ -150,7 +150,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
     from .progress import progress_bar
 
     model = load_model(args.model)
-    gains = load_gains(args.gains)
+    base = load_gains(args.gains)
+    gains, used = (tuned_gains(args.tuned, model, base) if args.tuned else (base, []))
     seeds = list(range(args.seeds))
     with progress_bar(total=36, desc="compare", unit="cell", disable=args.json) as bar:
         cmp = run_comparison(
@@ -161,12 +162,14 @@ def cmd_compare(args: argparse.Namespace) -> int:
             progress=lambda done, total: bar.update(1),
             sampling=_sampling(args, 1e-3),
         )
+    if used:
+        cmp.provenance["tuned_gain_sets"] = used
     claims = judge_claims(cmp)
     out = Path(args.out)
     files = write_comparison(cmp, claims, out)
     if not args.no_figures:
         files += error_trace_figures(model, gains, out, hinf=args.hinf)
-        files.append(step_response_figure(model, gains, out, hinf=args.hinf))
+        files.append(step_response_figure(model, base, out, hinf=args.hinf))
     text = "\n".join(
         [
             table_markdown(cmp),
@@ -527,6 +530,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--gains", default=None)
     p.add_argument("--hinf", default=None)
     p.add_argument("--no-figures", action="store_true")
+    p.add_argument("--tuned", nargs="+", default=None, metavar="DIR",
+                   help="use the tuned JSON gain sets in these folders, case by case")
     _add_sampling(p)
     p.set_defaults(func=cmd_compare)
 

@@ -142,7 +142,7 @@ def run_comparison(
     ----------
     model : ModelData
     gains : GainSet or dict, optional
-        One gain set for all, or one per scenario name.
+        One gain set for all, or a dict keyed by (scenario, controller) or scenario name.
     seeds : list of int
         Run seeds (default [0]).
     scenarios : list of Scenario, optional
@@ -164,8 +164,8 @@ def run_comparison(
     done = 0
     setups: dict[tuple[str, str], ControllerSetup] = {}
     for sc in scs:
-        g = gains.get(sc.name, GainSet()) if isinstance(gains, dict) else (gains or GainSet())
         for ctrl in controllers:
+            g = gains_for(gains, sc.name, ctrl)
             key = (sc.name, ctrl)
             setups[key] = setup_controller(ctrl, g, hinf, sampling)
             res = simulate(setups[key], sc, model, seeds, options=opts)
@@ -182,6 +182,37 @@ def run_comparison(
         "scenario_hashes": {sc.name: sc.hash for sc in scs},
     }
     return ComparisonResult(cells, [s.name for s in scs], list(controllers), seeds, wall, prov)
+
+
+def gains_for(gains, scenario: str, controller: str) -> GainSet:
+    """The gain set for one cell: ``gains`` is one GainSet, or a dict keyed by
+    (scenario, controller) or by scenario, falling back to the default gain set."""
+    if isinstance(gains, dict):
+        if (scenario, controller) in gains:
+            return gains[(scenario, controller)]
+        return gains.get(scenario, GainSet())
+    return gains or GainSet()
+
+
+def tuned_gains(dirs: list, model: ModelData, base: GainSet) -> tuple[dict, list[str]]:
+    """Index the JSON gain sets in ``dirs`` by (scenario, controller).
+
+    Cells without a tuned set keep ``base``. Returns the dict and the files used.
+    """
+    from pathlib import Path
+
+    from .gainset import load_gainset
+
+    out: dict = {}
+    used = []
+    for d in dirs:
+        for f in sorted(Path(d).glob("*.json")):
+            gs = load_gainset(f, model)
+            if len(gs.doc["scenarios"]) != 1:
+                continue  # robust sets span all winds
+            out[(gs.doc["scenarios"][0], gs.controller)] = gs.gains
+            used.append(str(f))
+    return out, used
 
 
 @dataclass(frozen=True)

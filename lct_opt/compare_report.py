@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from .atomic import atomic_write_json, atomic_write_text
-from .compare import REQUIREMENT, ClaimVerdict, ComparisonResult
+from .compare import REQUIREMENT, ClaimVerdict, ComparisonResult, gains_for
 from .experiment import setup_controller, simulate
 from .gains import GainSet
 from .params import ModelData
@@ -122,9 +122,9 @@ def error_trace_figures(
         fig, axes = plt.subplots(3, 1, figsize=(9, 9), sharex=True)
         for ax, v in zip(axes, (10, 15, 20), strict=True):
             sc = load_scenario(f"v{v}-a{amp}")
-            g = gains.get(sc.name, GainSet()) if isinstance(gains, dict) else gains
             peak = 0.0
             for ctrl in ("p", "hinf", "p+lqrdob", "hinf+lqrdob"):
+                g = gains_for(gains, sc.name, ctrl)
                 res = simulate(setup_controller(ctrl, g, hinf), sc, model, [seed])
                 sc0 = res.scores[0]
                 m = res.t >= 8.0
