@@ -305,6 +305,7 @@ def _polish_ipopt(
     ipopt_opts = {
         "ipopt.print_level": 0,
         "print_time": False,
+        "show_eval_warnings": False,
         "ipopt.sb": "yes",
         "ipopt.hessian_approximation": "limited-memory",
         "ipopt.max_iter": opt.ipopt_iter,
@@ -316,10 +317,10 @@ def _polish_ipopt(
         if worst:
             t = ca.MX.sym("t")
             nlp = {"x": ca.vertcat(u, t), "f": t, "g": F - t}
-            f0 = fun(x0)[0]
+            f0 = fun(v0)[0]
             solver = ca.nlpsol("lct_polish", "ipopt", nlp, ipopt_opts)
             solver(
-                x0=np.r_[x0, np.nanmax(f0)],
+                x0=np.r_[v0, np.nanmax(f0)],
                 lbx=np.r_[np.zeros(d), -np.inf],
                 ubx=np.r_[np.ones(d), np.inf],
                 ubg=0.0,
