@@ -223,3 +223,21 @@ def test_bad_spec_names_the_field(tmp_path: Path, edit, field, hint):
         load_tuning_spec(p)
     msg = str(err.value)
     assert str(p) in msg and f"'{field}'" in msg and hint in msg and "Fix:" in msg
+
+
+def test_min_max_over_scenarios_improves_the_worst_case(spec, model):
+    """--robust: one gain set for several winds, by min-max (epigraph form in IPOPT)."""
+    small = dataclasses.replace(
+        spec,
+        objective="worst",
+        params=spec.params[:5],
+        train_seeds=(0,),
+        heldout_seeds=(9,),
+        optimizer=dataclasses.replace(spec.optimizer, global_evals=24, ipopt_iter=3, ipopt_evals=4),
+    )
+    scs = [load_scenario("v10-a2"), load_scenario("v20-a10")]
+    obj = TuningObjective(small, scs, model, load_gains())
+    res = tune(obj, TuningObjective(small, scs, model, load_gains(), seeds=(9,)))
+    assert res.objective < res.baseline_objective
+    worst = max(np.mean(v) for v in res.train_rms.values())
+    assert res.objective == pytest.approx(worst, rel=1e-12)  # the objective is the worst case
