@@ -137,7 +137,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
 def cmd_compare(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from .compare import judge_claims, run_comparison, tuned_gains
+    from .compare import hinf_context, judge_claims, run_comparison, tuned_gains
     from .compare_report import (
         claims_text,
         error_trace_figures,
@@ -164,7 +164,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
         )
     if used:
         cmp.provenance["tuned_gain_sets"] = used
-    claims = judge_claims(cmp)
+    claims = judge_claims(cmp, hinf_context(model, args.hinf))
     out = Path(args.out)
     files = write_comparison(cmp, claims, out)
     if not args.no_figures:

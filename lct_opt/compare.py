@@ -236,8 +236,31 @@ class ClaimVerdict:
     why: str = ""
 
 
-def judge_claims(cmp: ComparisonResult) -> list[ClaimVerdict]:
-    """Verdicts, with numbers, on the claims listed in the model spec (seed §4.2)."""
+def hinf_context(model: ModelData, hinf=None) -> str:
+    """Why the paper's H-inf loop is weaker than P here: its gains beside K_p."""
+    import numpy as np
+
+    from .experiment import load_hinf
+
+    K = load_hinf(hinf)
+
+    def gain(w: float) -> float:
+        n = K.A.shape[0]
+        return float(abs((K.C @ np.linalg.solve(1j * w * np.eye(n) - K.A, K.B) + K.D)[0, 0]))
+
+    return (
+        f"with the paper's weights the H-inf gain is {gain(0.1):.1f} V/deg at 0.1 rad/s and "
+        f"{gain(1.0):.1f} V/deg at 1 rad/s, below the existing K_p = {model.K_p:g} V/deg, "
+        "so it rejects the slow wind less than P does (its near-integrator at -1e-3 rad/s "
+        "acts only over hundreds of seconds)"
+    )
+
+
+def judge_claims(cmp: ComparisonResult, hinf_context: str = "") -> list[ClaimVerdict]:
+    """Verdicts, with numbers, on the claims listed in the model spec (seed §4.2).
+
+    ``hinf_context`` (see :func:`hinf_context`) is added where an H-inf claim fails.
+    """
     S = cmp.scenarios
     m = cmp.mean
     out: list[ClaimVerdict] = []
@@ -310,12 +333,15 @@ def judge_claims(cmp: ComparisonResult) -> list[ClaimVerdict]:
             continue
         diff = [(s, m(s, better) - m(s, worse)) for s in S]
         bad = [(s, d) for s, d in diff if not d < 0]
+        why = "" if not bad else f"{better} is not better at " + ", ".join(s for s, _ in bad)
+        if bad and "hinf" in better and hinf_context:
+            why += "; " + hinf_context
         out.append(
             ClaimVerdict(
                 text,
                 not bad,
                 "RMS difference (" + better + " minus " + worse + "): " + fmt(diff),
-                "" if not bad else f"{better} is not better at " + ", ".join(s for s, _ in bad),
+                why,
             )
         )
     if has("hinf+lqrdob"):
