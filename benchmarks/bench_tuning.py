@@ -27,8 +27,6 @@ import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
-
 from lct_opt.experiment import wind_torque_batch
 from lct_opt.gains import load_gains
 from lct_opt.objective import TuningObjective

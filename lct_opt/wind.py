@@ -103,8 +103,9 @@ def davenport_psd(
     return 4.0 * kappa * mean_speed**2 * x**2 / (f * (1.0 + x**2) ** (4.0 / 3.0))
 
 
-def davenport_band_variance(f_lo: float, f_hi: float, mean_speed: float, L_u: float,
-                             kappa: float) -> float:
+def davenport_band_variance(
+    f_lo: float, f_hi: float, mean_speed: float, L_u: float, kappa: float
+) -> float:
     """Closed-form integral of :func:`davenport_psd` over a band.
 
     ``6 kappa vbar^2 [(1 + x_lo^2)^(-1/3) - (1 + x_hi^2)^(-1/3)]`` with ``x = L_u f / vbar``.
@@ -266,10 +267,21 @@ def refit_davenport(order: int = FIT_ORDER) -> DavenportFit:
 
 DAVENPORT_FIT = DavenportFit(
     gain=0.05492348860254839,
-    poles=(0.022783310548294022, 0.2712990890194454, 1.9372947364228181, 35.492565762965185,
-           618.0743927158808, 10981.803929910446),
-    zeros=(0.0060641468002823155, 0.07900442540989353, 22.039344284817066, 383.90303722655165,
-           6739.852234693855),
+    poles=(
+        0.022783310548294022,
+        0.2712990890194454,
+        1.9372947364228181,
+        35.492565762965185,
+        618.0743927158808,
+        10981.803929910446,
+    ),
+    zeros=(
+        0.0060641468002823155,
+        0.07900442540989353,
+        22.039344284817066,
+        383.90303722655165,
+        6739.852234693855,
+    ),
 )
 """The stored fit (from :func:`refit_davenport`): 6 real poles, 5 real zeros. Achieved over the
 whole :data:`NORMALIZED_FIT_RANGE` (20001 log-spaced points): max |error| 0.628 dB,
@@ -409,8 +421,9 @@ class DavenportFilter:
         """Stationary variance of the output ``C P C^T``, (m/s)^2."""
         return float((self.C @ self.stationary_covariance() @ self.C.T)[0, 0])
 
-    def fit_error_db(self, f_lo: float = 1e-3, f_hi: float = 50.0,
-                     n_points: int = 2001) -> FitError:
+    def fit_error_db(
+        self, f_lo: float = 1e-3, f_hi: float = 50.0, n_points: int = 2001
+    ) -> FitError:
         """Error of :meth:`psd` against :meth:`target_psd` over ``[f_lo, f_hi]``.
 
         Parameters
@@ -439,15 +452,23 @@ class DavenportFilter:
 
 
 def _check_wind(mean_speed: float, L_u: float, kappa: float) -> None:
-    for name, val, unit in (("mean_speed", mean_speed, "m/s"), ("L_u", L_u, "m"),
-                            ("kappa", kappa, "1")):
+    for name, val, unit in (
+        ("mean_speed", mean_speed, "m/s"),
+        ("L_u", L_u, "m"),
+        ("kappa", kappa, "1"),
+    ):
         if not (math.isfinite(val) and val > 0):
-            raise ConfigError(None, f"wind.{name}", f"the Davenport filter needs {name} > 0, "
-                              f"got {val!r} {unit}", f"give a positive {name} ({unit})")
+            raise ConfigError(
+                None,
+                f"wind.{name}",
+                f"the Davenport filter needs {name} > 0, got {val!r} {unit}",
+                f"give a positive {name} ({unit})",
+            )
 
 
-def davenport_filter(mean_speed: float, L_u: float, kappa: float,
-                     fit: DavenportFit = DAVENPORT_FIT) -> DavenportFilter:
+def davenport_filter(
+    mean_speed: float, L_u: float, kappa: float, fit: DavenportFit = DAVENPORT_FIT
+) -> DavenportFilter:
     """The gust filter for one wind: the normalised fit scaled in frequency and gain.
 
     Physical poles are ``-a p_i`` and zeros ``-a z_i`` rad/s with ``a = 2 pi vbar / L_u``
@@ -554,8 +575,9 @@ def discretize_filter(filt: DavenportFilter, dt: float) -> DiscreteGustFilter:
     DiscreteGustFilter
     """
     if not dt > 0:
-        raise ConfigError(None, "simulation.dt", f"step must be > 0 s, got {dt!r}",
-                          "give a positive dt")
+        raise ConfigError(
+            None, "simulation.dt", f"step must be > 0 s, got {dt!r}", "give a positive dt"
+        )
     return _discretize(filt, float(dt))
 
 
@@ -597,8 +619,9 @@ def _lincomb(coef: np.ndarray, parts: Sequence[np.ndarray] | np.ndarray) -> np.n
     return out
 
 
-def _simulate(disc: DiscreteGustFilter, n_steps: int, rngs: Sequence[np.random.Generator]
-              ) -> np.ndarray:
+def _simulate(
+    disc: DiscreteGustFilter, n_steps: int, rngs: Sequence[np.random.Generator]
+) -> np.ndarray:
     """Output samples ``C x_k``, (n_steps, len(rngs)); one generator per run.
 
     Each generator draws, in this order, ``standard_normal(n)`` for the initial state and
@@ -627,8 +650,9 @@ def _simulate(disc: DiscreteGustFilter, n_steps: int, rngs: Sequence[np.random.G
     return _lincomb(disc.C[0], states).T
 
 
-def gust_batch(filt: DavenportFilter, n_steps: int, dt: float,
-               rngs: Sequence[np.random.Generator]) -> np.ndarray:
+def gust_batch(
+    filt: DavenportFilter, n_steps: int, dt: float, rngs: Sequence[np.random.Generator]
+) -> np.ndarray:
     """Several stationary gust realisations, one per generator.
 
     Column r equals ``gust_realization(filt, n_steps, dt, rngs[r])`` to the last bit.
@@ -649,8 +673,12 @@ def gust_batch(filt: DavenportFilter, n_steps: int, dt: float,
         Gust speed dv, m/s, unscaled (the filter's own intensity).
     """
     if n_steps < 2:
-        raise ConfigError(None, "simulation.horizon", f"need at least 2 steps, got {n_steps}",
-                          "lengthen the horizon")
+        raise ConfigError(
+            None,
+            "simulation.horizon",
+            f"need at least 2 steps, got {n_steps}",
+            "lengthen the horizon",
+        )
     disc = discretize_filter(filt, dt)
     out = np.empty((n_steps, len(rngs)))
     chunk = 32  # runs per vectorised block (memory); results do not depend on it
@@ -659,8 +687,9 @@ def gust_batch(filt: DavenportFilter, n_steps: int, dt: float,
     return out
 
 
-def gust_realization(filt: DavenportFilter, n_steps: int, dt: float,
-                     rng: np.random.Generator) -> np.ndarray:
+def gust_realization(
+    filt: DavenportFilter, n_steps: int, dt: float, rng: np.random.Generator
+) -> np.ndarray:
     """One stationary gust realisation by exact discretisation of the filter.
 
     Parameters
@@ -684,8 +713,12 @@ def gust_realization(filt: DavenportFilter, n_steps: int, dt: float,
 def run_rng(scenario: Scenario, run_seed: int) -> np.random.Generator:
     """The generator of one run: ``default_rng(SeedSequence([scenario.seed, run_seed]))``."""
     if isinstance(run_seed, bool) or not isinstance(run_seed, int | np.integer) or run_seed < 0:
-        raise ConfigError(None, "run_seed", f"expected an integer >= 0, got {run_seed!r}",
-                          "give a non-negative integer run seed")
+        raise ConfigError(
+            None,
+            "run_seed",
+            f"expected an integer >= 0, got {run_seed!r}",
+            "give a non-negative integer run seed",
+        )
     return np.random.default_rng(np.random.SeedSequence([scenario.seed, int(run_seed)]))
 
 
@@ -723,8 +756,9 @@ def gust_amplitude(dv: np.ndarray) -> np.ndarray | float:
 
 
 @functools.lru_cache(maxsize=64)
-def expected_gust_amplitude(mean_speed: float, L_u: float, kappa: float, n_steps: int,
-                            dt: float) -> AmplitudeEstimate:
+def expected_gust_amplitude(
+    mean_speed: float, L_u: float, kappa: float, n_steps: int, dt: float
+) -> AmplitudeEstimate:
     """Expected Eq. 35 amplitude of the unscaled filter output over ``n_steps`` samples.
 
     Estimator: the mean of ``(max dv - min dv) / 2`` over :data:`EXPECTED_AMPLITUDE_SAMPLES`
@@ -752,8 +786,10 @@ def expected_gust_amplitude(mean_speed: float, L_u: float, kappa: float, n_steps
     AmplitudeEstimate
     """
     filt = davenport_filter(mean_speed, L_u, kappa)
-    rngs = [np.random.default_rng(np.random.SeedSequence([EXPECTED_AMPLITUDE_SEED, i]))
-            for i in range(EXPECTED_AMPLITUDE_SAMPLES)]
+    rngs = [
+        np.random.default_rng(np.random.SeedSequence([EXPECTED_AMPLITUDE_SEED, i]))
+        for i in range(EXPECTED_AMPLITUDE_SAMPLES)
+    ]
     amps = gust_amplitude(gust_batch(filt, n_steps, dt, rngs))
     return AmplitudeEstimate(
         mean=float(np.mean(amps)),
@@ -826,29 +862,35 @@ def _gust_scales(scenario: Scenario, wind_params: WindParams, raw: np.ndarray) -
     target = scenario.gust_amplitude
     if scenario.gust_scaling == "realization":
         return target / gust_amplitude(raw)
-    est = expected_gust_amplitude(scenario.mean_speed, wind_params.L_u, wind_params.kappa,
-                                  scenario.n_steps, scenario.dt)
+    est = expected_gust_amplitude(
+        scenario.mean_speed, wind_params.L_u, wind_params.kappa, scenario.n_steps, scenario.dt
+    )
     return np.full(raw.shape[1], target / est.mean)
 
 
-def _scaled_gusts(scenario: Scenario, wind_params: WindParams, run_seeds: Sequence[int]
-                  ) -> tuple[np.ndarray, np.ndarray]:
+def _scaled_gusts(
+    scenario: Scenario, wind_params: WindParams, run_seeds: Sequence[int]
+) -> tuple[np.ndarray, np.ndarray]:
     n = scenario.n_steps
     rngs = [run_rng(scenario, s) for s in run_seeds]  # validates the seeds
     if scenario.gust_amplitude == 0.0:
         return np.zeros((n, len(rngs))), np.zeros(len(rngs))
     if scenario.mean_speed <= 0.0:
-        raise ConfigError(None, "wind.mean_speed",
-                          "the Davenport spectrum needs a mean speed > 0 m/s for a gust",
-                          "set mean_speed > 0 or gust_amplitude = 0")
+        raise ConfigError(
+            None,
+            "wind.mean_speed",
+            "the Davenport spectrum needs a mean speed > 0 m/s for a gust",
+            "set mean_speed > 0 or gust_amplitude = 0",
+        )
     filt = davenport_filter(scenario.mean_speed, wind_params.L_u, wind_params.kappa)
     raw = gust_batch(filt, n, scenario.dt, rngs)
     scales = _gust_scales(scenario, wind_params, raw)
     return raw * scales, scales
 
 
-def realize(scenario: Scenario, wind_params: WindParams, run_seed: int,
-            k_T: float | None = None) -> WindRealization:
+def realize(
+    scenario: Scenario, wind_params: WindParams, run_seed: int, k_T: float | None = None
+) -> WindRealization:
     """Realise the scenario's wind for one run (seed §4.1, Eq. 35).
 
     The unscaled gust is :func:`gust_realization` of the Davenport filter for
@@ -892,8 +934,9 @@ def realize(scenario: Scenario, wind_params: WindParams, run_seed: int,
     )
 
 
-def realize_batch(scenario: Scenario, wind_params: WindParams, run_seeds: Sequence[int],
-                  k_T: float | None = None) -> np.ndarray:
+def realize_batch(
+    scenario: Scenario, wind_params: WindParams, run_seeds: Sequence[int], k_T: float | None = None
+) -> np.ndarray:
     """Torques of many runs; column r equals ``realize(..., run_seeds[r]).T_d`` bitwise.
 
     Parameters
@@ -964,14 +1007,23 @@ class WindRecord:
         if self.kind not in ("speed", "torque"):
             raise ValueError("kind must be 'speed' or 'torque'")
         if t.ndim != 1 or t.shape != vals.shape or t.size < 2:
-            raise ConfigError(self.path, self.time_column, "need at least two samples of time "
-                              "and value of equal length", "supply a longer record")
+            raise ConfigError(
+                self.path,
+                self.time_column,
+                "need at least two samples of time and value of equal length",
+                "supply a longer record",
+            )
         if not (np.all(np.isfinite(t)) and np.all(np.isfinite(vals))):
-            raise ConfigError(self.path, self.value_column, "non-finite samples",
-                              "remove NaN and inf values")
+            raise ConfigError(
+                self.path, self.value_column, "non-finite samples", "remove NaN and inf values"
+            )
         if np.any(np.diff(t) <= 0):
-            raise ConfigError(self.path, self.time_column, "time is not strictly increasing",
-                              "sort the record by time and remove duplicate samples")
+            raise ConfigError(
+                self.path,
+                self.time_column,
+                "time is not strictly increasing",
+                "sort the record by time and remove duplicate samples",
+            )
         lines = np.asarray(self.lines, dtype=int)
         if lines.shape != t.shape:
             lines = np.arange(t.size) + 2  # header on line 1
@@ -989,8 +1041,10 @@ class WindRecord:
 def _classify_header(path: Path, header: list[str], line: int) -> tuple[int, int, str]:
     """(time column index, value column index, kind) from a header row."""
     names = [h.strip() for h in header]
-    accepted = (f"time: {', '.join(TIME_COLUMNS)}; speed: {', '.join(SPEED_COLUMNS)}; "
-                f"torque: {', '.join(TORQUE_COLUMNS)}")
+    accepted = (
+        f"time: {', '.join(TIME_COLUMNS)}; speed: {', '.join(SPEED_COLUMNS)}; "
+        f"torque: {', '.join(TORQUE_COLUMNS)}"
+    )
     i_t = i_v = -1
     kind = ""
     for i, name in enumerate(names):
@@ -1002,28 +1056,42 @@ def _classify_header(path: Path, header: list[str], line: int) -> tuple[int, int
         elif key in TORQUE_COLUMNS:
             role = "torque"
         else:
-            raise ConfigError(path, name or f"<column {i + 1}>",
-                              f"unknown column {name!r} in the header (line {line})",
-                              f"use exactly two columns, named ({accepted}), "
-                              "case-insensitive")
+            raise ConfigError(
+                path,
+                name or f"<column {i + 1}>",
+                f"unknown column {name!r} in the header (line {line})",
+                f"use exactly two columns, named ({accepted}), case-insensitive",
+            )
         if role == "time":
             if i_t >= 0:
-                raise ConfigError(path, name, f"a second time column (line {line})",
-                                  "keep one time column")
+                raise ConfigError(
+                    path, name, f"a second time column (line {line})", "keep one time column"
+                )
             i_t = i
         else:
             if i_v >= 0:
-                raise ConfigError(path, name, f"a second value column after "
-                                  f"{names[i_v]!r} (line {line})",
-                                  "keep one column: either wind speed or torque")
+                raise ConfigError(
+                    path,
+                    name,
+                    f"a second value column after {names[i_v]!r} (line {line})",
+                    "keep one column: either wind speed or torque",
+                )
             i_v, kind = i, role
     if i_t < 0:
-        raise ConfigError(path, "t", f"no time column in the header (line {line})",
-                          f"add a time column named one of {', '.join(TIME_COLUMNS)} (s)")
+        raise ConfigError(
+            path,
+            "t",
+            f"no time column in the header (line {line})",
+            f"add a time column named one of {', '.join(TIME_COLUMNS)} (s)",
+        )
     if i_v < 0:
-        raise ConfigError(path, "v", f"no wind-speed or torque column (line {line})",
-                          f"add a column named one of {', '.join(SPEED_COLUMNS)} (m/s) or "
-                          f"{', '.join(TORQUE_COLUMNS)} (N m)")
+        raise ConfigError(
+            path,
+            "v",
+            f"no wind-speed or torque column (line {line})",
+            f"add a column named one of {', '.join(SPEED_COLUMNS)} (m/s) or "
+            f"{', '.join(TORQUE_COLUMNS)} (N m)",
+        )
     return i_t, i_v, kind
 
 
@@ -1065,11 +1133,18 @@ def load_wind_record(path: str | Path, max_gap: float | None = None) -> WindReco
     except UnicodeDecodeError as exc:
         raise ConfigError(p, "<file>", "not a UTF-8 text file", "save it as UTF-8 CSV") from exc
     rows = [(i + 1, row) for i, row in enumerate(csv.reader(text.splitlines()))]
-    rows = [(ln, r) for ln, r in rows if r and any(c.strip() for c in r)
-            and not r[0].lstrip().startswith("#")]
+    rows = [
+        (ln, r)
+        for ln, r in rows
+        if r and any(c.strip() for c in r) and not r[0].lstrip().startswith("#")
+    ]
     if not rows:
-        raise ConfigError(p, "<header>", "the file has no header and no data",
-                          "write a header such as 't,v' followed by samples")
+        raise ConfigError(
+            p,
+            "<header>",
+            "the file has no header and no data",
+            "write a header such as 't,v' followed by samples",
+        )
     head_line, header = rows[0]
     i_t, i_v, kind = _classify_header(p, header, head_line)
     names = [h.strip() for h in header]
@@ -1079,50 +1154,76 @@ def load_wind_record(path: str | Path, max_gap: float | None = None) -> WindReco
     lines: list[int] = []
     for ln, row in rows[1:]:
         if len(row) != len(header):
-            raise ConfigError(p, v_name, f"line {ln} has {len(row)} fields, the header "
-                              f"{len(header)}", "write exactly one time and one value per row")
+            raise ConfigError(
+                p,
+                v_name,
+                f"line {ln} has {len(row)} fields, the header {len(header)}",
+                "write exactly one time and one value per row",
+            )
         for idx, name, store in ((i_t, t_name, t_vals), (i_v, v_name, v_vals)):
             cell = row[idx].strip()
             try:
                 val = float(cell)
             except ValueError:
-                raise ConfigError(p, name, f"line {ln}: {cell!r} is not a number",
-                                  "write plain decimal numbers, without units") from None
+                raise ConfigError(
+                    p,
+                    name,
+                    f"line {ln}: {cell!r} is not a number",
+                    "write plain decimal numbers, without units",
+                ) from None
             if not math.isfinite(val):
-                raise ConfigError(p, name, f"line {ln}: {cell!r} is not finite",
-                                  "remove or replace the sample")
+                raise ConfigError(
+                    p, name, f"line {ln}: {cell!r} is not finite", "remove or replace the sample"
+                )
             store.append(val)
         lines.append(ln)
     if len(t_vals) < 2:
-        raise ConfigError(p, t_name, f"only {len(t_vals)} sample(s)",
-                          "supply a record with at least two samples")
+        raise ConfigError(
+            p, t_name, f"only {len(t_vals)} sample(s)", "supply a record with at least two samples"
+        )
     t = np.asarray(t_vals)
     steps = np.diff(t)
     bad = np.flatnonzero(steps <= 0)
     if bad.size:
         k = int(bad[0])
-        raise ConfigError(p, t_name, f"time does not increase at line {lines[k + 1]} "
-                          f"(t = {t[k + 1]:g} s after t = {t[k]:g} s on line {lines[k]})",
-                          "sort the record by time and remove duplicate samples")
+        raise ConfigError(
+            p,
+            t_name,
+            f"time does not increase at line {lines[k + 1]} "
+            f"(t = {t[k + 1]:g} s after t = {t[k]:g} s on line {lines[k]})",
+            "sort the record by time and remove duplicate samples",
+        )
     median = float(np.median(steps))
     if max_gap is None:
         limit, why = GAP_FACTOR * median, f"{GAP_FACTOR:g} x the median step {median:g} s"
     else:
         if not (math.isfinite(max_gap) and max_gap > 0):
-            raise ConfigError(p, "max_gap", f"must be > 0 s, got {max_gap!r}",
-                              "give a positive max_gap")
+            raise ConfigError(
+                p, "max_gap", f"must be > 0 s, got {max_gap!r}", "give a positive max_gap"
+            )
         limit, why = float(max_gap), "the max_gap option"
     gaps = np.flatnonzero(steps > limit)
     if gaps.size:
         k = int(gaps[0])
-        raise ConfigError(p, t_name, f"gap of {steps[k]:g} s between t = {t[k]:g} s "
-                          f"(line {lines[k]}) and t = {t[k + 1]:g} s (line {lines[k + 1]}), "
-                          f"more than {limit:g} s ({why})",
-                          "fill the gap with measured samples or cut the record before it; "
-                          "pass a larger max_gap only if linear interpolation across it is "
-                          "acceptable")
-    return WindRecord(t=t, values=np.asarray(v_vals), kind=kind, path=p, time_column=t_name,
-                      value_column=v_name, lines=np.asarray(lines))
+        raise ConfigError(
+            p,
+            t_name,
+            f"gap of {steps[k]:g} s between t = {t[k]:g} s "
+            f"(line {lines[k]}) and t = {t[k + 1]:g} s (line {lines[k + 1]}), "
+            f"more than {limit:g} s ({why})",
+            "fill the gap with measured samples or cut the record before it; "
+            "pass a larger max_gap only if linear interpolation across it is "
+            "acceptable",
+        )
+    return WindRecord(
+        t=t,
+        values=np.asarray(v_vals),
+        kind=kind,
+        path=p,
+        time_column=t_name,
+        value_column=v_name,
+        lines=np.asarray(lines),
+    )
 
 
 def resample_record(record: WindRecord, t_grid: np.ndarray) -> np.ndarray:
@@ -1153,7 +1254,8 @@ def resample_record(record: WindRecord, t_grid: np.ndarray) -> np.ndarray:
     tol = 1e-9 * max(1.0, abs(g0), abs(g1))
     if r0 > g0 + tol or r1 < g1 - tol:
         raise ConfigError(
-            record.path, record.time_column,
+            record.path,
+            record.time_column,
             f"the record spans t = {r0:g}..{r1:g} s ({r1 - r0:g} s long) but the simulation "
             f"grid needs t = {g0:g}..{g1:g} s ({g1 - g0:g} s)",
             f"supply a record covering at least {g0:g}..{g1:g} s (a record is never padded), "
