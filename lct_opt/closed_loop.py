@@ -51,7 +51,26 @@ Y_NAMES = ("theta_A", "u_c", "fine", "sat", "d_hat", "T_do", "u_d", "u_b")
 """Rows of the per-step output: rad, V, weight, flag, N m, N m, V, V."""
 YI = {n: i for i, n in enumerate(Y_NAMES)}
 
-MAT_NAMES = ("Ad", "Bu", "Bw", "AK", "BK", "CK", "DK", "CKpinv", "Agd", "Bgd", "K1")
+MAT_NAMES = ("Ad", "Bu", "Bw", "Cy", "AK", "BK", "CK", "DK", "CKpinv", "Agd", "Bgd", "K1")
+"""Matrix inputs of the compiled loop: the plant (Ad, Bu, Bw and the measurement map Cy),
+the state-space feedback (AK, BK, CK, DK, CKpinv) and the LQR-DOB (Agd, Bgd, K1)."""
+
+N_PLANT = 7
+"""States of the modelled plant (:mod:`lct_opt.model`)."""
+
+
+def _plant_cy() -> np.ndarray:
+    cy = np.zeros((3, N_PLANT))
+    cy[0, 5] = 1.0  # theta_A = theta_2
+    cy[1, 6] = 1.0  # omega_A = omega_2
+    cy[2, 2] = 1.0  # theta_m
+    cy.setflags(write=False)
+    return cy
+
+
+PLANT_CY = _plant_cy()
+"""Measurement map of the 7-state plant, (3, 7): state to [theta_A (rad), omega_A (rad/s),
+theta_m (rad)]."""
 
 
 @dataclass(frozen=True)
@@ -155,6 +174,10 @@ class LoopStructure:
         Switching policy present (P alone has none).
     sampling : Sampling
         Controller rate and sensors (ideal by default).
+    n_plant : int
+        States of the simulated (true) plant, 1; 7 for the modelled plant, more for a true
+        plant with unmodelled dynamics (the controller only sees ``Cy x``, see
+        :class:`DiscretePlant`).
     """
 
     feedback: str
@@ -162,6 +185,11 @@ class LoopStructure:
     feedforward: bool
     csp: bool
     sampling: Sampling = Sampling()
+    n_plant: int = N_PLANT
+
+    def __post_init__(self) -> None:
+        if self.n_plant < 1:
+            raise ValueError(f"n_plant must be >= 1 plant state, got {self.n_plant}")
 
     @property
     def n_ctrl(self) -> int:
@@ -170,8 +198,8 @@ class LoopStructure:
 
     @property
     def n_state(self) -> int:
-        """Length of the stacked state [x(7), controller state, sampling states]."""
-        return 7 + self.n_ctrl + self.sampling.n_extra
+        """Length of the stacked state [x(n_plant), controller state, sampling states]."""
+        return self.n_plant + self.n_ctrl + self.sampling.n_extra
 
     def active_states(self, sampling: bool = False) -> list[int]:
         """Indices of the dynamic states this structure uses (the mode flag excluded).
@@ -179,20 +207,23 @@ class LoopStructure:
         With ``sampling``, the sampling states (held command, delay line, previous encoder
         angle) are included, as they are in the loop over one controller period.
         """
-        idx = list(range(7))
+        n_p = self.n_plant
+        idx = list(range(n_p))
         if self.feedback == "ss":
-            idx += list(range(7, 7 + self.nk))
+            idx += list(range(n_p, n_p + self.nk))
         if self.feedforward:
-            idx += list(range(7 + self.nk, 7 + self.nk + 5))
+            idx += list(range(n_p + self.nk, n_p + self.nk + 5))
         if sampling:
-            idx += list(range(7 + self.n_ctrl, self.n_state))
+            idx += list(range(n_p + self.n_ctrl, self.n_state))
         return idx
 
     @property
     def key(self) -> str:
+        """Identifies the compiled code (the 7-state plant adds nothing, keeping old keys)."""
         return (
             f"fb{self.feedback}{self.nk}_ff{int(self.feedforward)}_csp{int(self.csp)}"
             + self.sampling.key
+            + ("" if self.n_plant == N_PLANT else f"_np{self.n_plant}")
         )
 
     def with_sampling(self, sampling: Sampling) -> LoopStructure:
@@ -200,9 +231,15 @@ class LoopStructure:
 
         return replace(self, sampling=sampling)
 
+    def with_plant_states(self, n_plant: int) -> LoopStructure:
+        """The same loop around a true plant with ``n_plant`` states."""
+        from dataclasses import replace
+
+        return replace(self, n_plant=int(n_plant))
+
     @classmethod
     def for_controller(
-        cls, name: str, nk: int = 1, sampling: Sampling | None = None
+        cls, name: str, nk: int = 1, sampling: Sampling | None = None, n_plant: int = N_PLANT
     ) -> LoopStructure:
         if name not in CONTROLLER_NAMES:
             raise ValueError(
@@ -215,6 +252,7 @@ class LoopStructure:
             name.endswith("lqrdob"),
             name != "p",
             sampling or Sampling(),
+            n_plant,
         )
 
 
@@ -275,6 +313,52 @@ class DiscreteController:
         return cls(Ad, Bd, Cd, Dd)
 
 
+@dataclass(frozen=True, eq=False)
+class DiscretePlant:
+    """A discrete true plant seen through the controller's measurements.
+
+    .. math::
+
+        x_{k+1} = A_d x_k + B_u u_{c,k} + B_w T_{d,k}, \\qquad y_k = C_y x_k,
+
+    with y = [theta_A (rad), omega_A (rad/s), theta_m (rad)]; the pointing error is
+    ``e = r - C_y[0] x``. ``u_c`` (V) and ``T_d`` (N m) are held over the step.
+
+    Attributes
+    ----------
+    Ad : ndarray, (n, n)
+    Bu : ndarray, (n, 1)
+        Per V.
+    Bw : ndarray, (n, 1)
+        Per N m.
+    Cy : ndarray, (3, n)
+    dt : float
+        Step, s.
+    """
+
+    Ad: np.ndarray
+    Bu: np.ndarray
+    Bw: np.ndarray
+    Cy: np.ndarray
+    dt: float
+
+    def __post_init__(self) -> None:
+        n = np.shape(self.Ad)[0] if np.ndim(self.Ad) == 2 else -1
+        want = {"Ad": (n, n), "Bu": (n, 1), "Bw": (n, 1), "Cy": (3, n)}
+        for name, shape in want.items():
+            if n < 1 or np.shape(getattr(self, name)) != shape:
+                raise ValueError(
+                    f"DiscretePlant.{name} has shape {np.shape(getattr(self, name))}, need "
+                    f"{shape} (Ad square n x n, Bu and Bw n x 1, Cy 3 x n)"
+                )
+        if not self.dt > 0:
+            raise ValueError(f"DiscretePlant.dt must be > 0 s, got {self.dt}")
+
+    @property
+    def n_states(self) -> int:
+        return self.Ad.shape[0]
+
+
 @dataclass(frozen=True)
 class LoopInputs:
     """Numeric inputs of the compiled loop (everything but the wind and the window).
@@ -308,6 +392,31 @@ class LoopInputs:
         mats.update(changes)
         return LoopInputs(mats, self.c, self.s0, self.extras)
 
+    def check(self, structure: LoopStructure) -> None:
+        """Check the plant matrices and the state length against ``structure``.
+
+        Raises
+        ------
+        ValueError
+            Naming the mismatched input and how to build a consistent pair.
+        """
+        n_p = structure.n_plant
+        want = {"Ad": (n_p, n_p), "Bu": (n_p, 1), "Bw": (n_p, 1), "Cy": (3, n_p)}
+        for name, shape in want.items():
+            got = np.shape(self.mats[name]) if name in self.mats else None
+            if got != shape:
+                raise ValueError(
+                    f"loop input {name} has shape {got}, but the structure has a "
+                    f"{n_p}-state plant (need {shape}): build the inputs for this structure "
+                    "with loop_inputs(..., plant_mats=...) or the structure with "
+                    "LoopStructure.with_plant_states(n)"
+                )
+        if self.s0.shape != (structure.n_state,):
+            raise ValueError(
+                f"initial state has {self.s0.size} entries, the structure needs "
+                f"{structure.n_state}: build the inputs with loop_inputs for this structure"
+            )
+
 
 def loop_inputs(
     structure: LoopStructure,
@@ -318,6 +427,7 @@ def loop_inputs(
     feedback: DiscreteController | None = None,
     true_plant: PlantParams | None = None,
     smooth_eps: float = 0.0,
+    plant_mats: DiscretePlant | None = None,
 ) -> LoopInputs:
     """Numbers for one closed loop.
 
@@ -334,12 +444,47 @@ def loop_inputs(
     feedback : DiscreteController, optional
         Required when ``structure.feedback == "ss"``.
     true_plant : PlantParams, optional
-        The simulated plant, when it differs from the nominal one (robustness studies).
+        The simulated plant, when it differs from the nominal one (robustness studies). Its
+        ``U_COM`` sets the saturation; its dynamics are discretised here unless
+        ``plant_mats`` is given.
     smooth_eps : float
         CSP sigmoid width for gradients, deg (0: exact switch).
+    plant_mats : DiscretePlant, optional
+        The simulated plant's discrete matrices (e.g. a true plant with unmodelled modes),
+        ``structure.n_plant`` states at step ``dt``. Required when ``structure.n_plant !=
+        7``; without it the 7-state plant of ``true_plant`` (or the nominal one) is used,
+        measured through :data:`PLANT_CY`.
+
+    Raises
+    ------
+    ValueError
+        When the plant matrices do not fit ``structure.n_plant`` or ``dt``.
     """
-    plant = build_plant(true_plant or model.plant)
-    Ad, Bu, Bw = plant.discretize(dt)
+    if plant_mats is None:
+        if structure.n_plant != N_PLANT:
+            raise ValueError(
+                f"the structure has a {structure.n_plant}-state plant: pass its matrices as "
+                "plant_mats=DiscretePlant(...) (or use a structure with n_plant = 7)"
+            )
+        plant = build_plant(true_plant or model.plant)
+        Ad, Bu, Bw = plant.discretize(dt)
+        Cy = PLANT_CY.copy()
+    else:
+        if plant_mats.n_states != structure.n_plant:
+            raise ValueError(
+                f"plant_mats has {plant_mats.n_states} states but the structure has "
+                f"n_plant = {structure.n_plant}: build the structure with "
+                f"LoopStructure.with_plant_states({plant_mats.n_states})"
+            )
+        if abs(plant_mats.dt - dt) > 1e-12 * dt:
+            raise ValueError(
+                f"plant_mats is discretised at {plant_mats.dt:g} s, the loop steps at {dt:g} s: "
+                "discretise the plant at the loop's step"
+            )
+        Ad, Bu, Bw, Cy = (
+            np.array(m, dtype=float)
+            for m in (plant_mats.Ad, plant_mats.Bu, plant_mats.Bw, plant_mats.Cy)
+        )
     nom = model.plant
     if structure.feedback == "ss":
         if feedback is None:
@@ -378,6 +523,7 @@ def loop_inputs(
         "Ad": Ad,
         "Bu": Bu,
         "Bw": Bw,
+        "Cy": Cy,
         "AK": AK,
         "BK": BK,
         "CK": CK,
@@ -398,10 +544,12 @@ def loop_inputs(
 
 def _symbols(structure: LoopStructure) -> dict[str, ca.SX]:
     nk = structure.nk
+    n_p = structure.n_plant
     shapes = {
-        "Ad": (7, 7),
-        "Bu": (7, 1),
-        "Bw": (7, 1),
+        "Ad": (n_p, n_p),
+        "Bu": (n_p, 1),
+        "Bw": (n_p, 1),
+        "Cy": (3, n_p),
         "AK": (nk, nk),
         "BK": (nk, 1),
         "CK": (1, nk),
@@ -427,7 +575,7 @@ def controller_step_expr(
     ----------
     structure : LoopStructure
     cs : casadi.SX
-        Controller state [xK(nk), z, T_do, xg(3), mode], length ``structure.n_state - 7``.
+        Controller state [xK(nk), z, T_do, xg(3), mode], length ``structure.n_ctrl``.
     meas : casadi.SX
         Measurements named in :data:`MEAS_NAMES`.
     m : dict
@@ -515,6 +663,7 @@ def step_expr(
     dt: float,
     variant: str = "exact",
     tick: bool = True,
+    y_plant=None,
 ):
     """Symbolic one-step update of the closed loop: controller, then the plant's ZOH step.
 
@@ -522,26 +671,33 @@ def step_expr(
     ----------
     structure : LoopStructure
     s : casadi.SX
-        Stacked state [x(7), controller state (see :func:`controller_step_expr`), sampling
-        states: held outputs, delay line (oldest first), previous encoder angle].
+        Stacked state [x(n_plant), controller state (see :func:`controller_step_expr`),
+        sampling states: held outputs, delay line (oldest first), previous encoder angle].
     Td : casadi.SX
         Wind torque held over the step, N m.
     m, c, variant
-        As for :func:`controller_step_expr`; ``m`` also holds the plant's Ad, Bu, Bw.
+        As for :func:`controller_step_expr`; ``m`` also holds the plant's Ad, Bu, Bw and its
+        measurement map Cy (x to [theta_A, omega_A, theta_m]).
     dt : float
         Plant step, s; the controller step is ``dt * structure.sampling.every``.
     tick : bool
         Whether the controller updates at this plant step (always with ideal sampling).
+    y_plant : casadi.SX, optional
+        The plant's outputs ``Cy x`` the controller measures at this tick, (3, 1); computed
+        from ``x`` when not given. A separate symbol here lets a linearisation keep the
+        measurement map as its own factor (:func:`lct_opt.simulate.linear_spectral_radius`).
 
     Returns
     -------
     s_next, y
-        Next state and the outputs named in :data:`Y_NAMES`.
+        Next state and the outputs named in :data:`Y_NAMES`; ``theta_A`` is the measured
+        angle ``Cy[0] x`` before the encoder.
     """
     smp = structure.sampling
-    x = s[0:7]
-    i = 7 + structure.n_ctrl
-    cs = s[7:i]
+    n_p = structure.n_plant
+    x = s[0:n_p]
+    i = n_p + structure.n_ctrl
+    cs = s[n_p:i]
     hold = s[i : i + smp.n_hold]
     i += smp.n_hold
     line = s[i : i + 3 * smp.delay]
@@ -549,14 +705,15 @@ def step_expr(
     prev = s[i] if smp.diff_velocity else None
     if not tick:
         u_c = hold[0]
-        y = ca.vertcat(x[5], hold)
-        s_next = ca.vertcat(m["Ad"] @ x + m["Bu"] * u_c + m["Bw"] * Td, s[7:])
+        y = ca.vertcat(m["Cy"][0, :] @ x, hold)
+        s_next = ca.vertcat(m["Ad"] @ x + m["Bu"] * u_c + m["Bw"] * Td, s[n_p:])
         return s_next, y
     dt_c = dt * smp.every
     lin = variant == "linear"  # encoders are linearised as ideal
-    theta_A = x[5] if lin else _quantize(x[5], smp.bits_A)
-    theta_m = x[2] if lin else _quantize(x[2], smp.bits_m)
-    omega_A = (theta_A - prev) / dt_c if smp.diff_velocity else x[6]
+    y_true = m["Cy"] @ x if y_plant is None else y_plant  # [theta_A, omega_A, theta_m]
+    theta_A = y_true[0] if lin else _quantize(y_true[0], smp.bits_A)
+    theta_m = y_true[2] if lin else _quantize(y_true[2], smp.bits_m)
+    omega_A = (theta_A - prev) / dt_c if smp.diff_velocity else y_true[1]
     fresh = ca.vertcat(theta_A, omega_A, theta_m)
     if smp.delay:
         meas = line[0:3]
@@ -564,7 +721,7 @@ def step_expr(
     else:
         meas, line_next = fresh, ca.SX(0, 1)
     u_c, cs_next, y = controller_step_expr(structure, cs, meas, m, c, dt_c, variant)
-    y = ca.vertcat(x[5], y[1:])
+    y = ca.vertcat(y_true[0], y[1:])
     hold_next = y[1:] if smp.n_hold else ca.SX(0, 1)
     prev_next = theta_A if smp.diff_velocity else ca.SX(0, 1)
     x_next = m["Ad"] @ x + m["Bu"] * u_c + m["Bw"] * Td

@@ -12,9 +12,17 @@ from pathlib import Path
 
 import numpy as np
 
-from .closed_loop import DiscreteController, LoopInputs, LoopStructure, Sampling, loop_inputs
+from .closed_loop import (
+    N_PLANT,
+    DiscreteController,
+    DiscretePlant,
+    LoopInputs,
+    LoopStructure,
+    Sampling,
+    loop_inputs,
+)
 from .gains import GainSet
-from .params import ModelData
+from .params import ModelData, PlantParams
 from .scenario import REPO_ROOT, Scenario
 from .simulate import SimOptions, SimResult, Simulator
 
@@ -87,6 +95,8 @@ class ControllerSetup:
         One of ``p``, ``hinf``, ``p+lqrdob``, ``hinf+lqrdob``.
     gains : GainSet
     structure : LoopStructure
+        Its ``n_plant`` is the simulated plant's state count (7 unless built for a true
+        plant with unmodelled dynamics, see :meth:`with_plant_states`).
     hinf : ContinuousController or None
     """
 
@@ -95,9 +105,37 @@ class ControllerSetup:
     structure: LoopStructure
     hinf: ContinuousController | None
 
+    def with_plant_states(self, n_plant: int) -> ControllerSetup:
+        """The same controller around a true plant with ``n_plant`` states."""
+        from dataclasses import replace
+
+        return replace(self, structure=self.structure.with_plant_states(n_plant))
+
     def inputs(
-        self, model: ModelData, scenario: Scenario, smooth_eps: float = 0.0, true_plant=None
+        self,
+        model: ModelData,
+        scenario: Scenario,
+        smooth_eps: float = 0.0,
+        true_plant: PlantParams | None = None,
+        plant_mats: DiscretePlant | None = None,
     ) -> LoopInputs:
+        """The loop's numbers on ``scenario`` (see :func:`lct_opt.closed_loop.loop_inputs`).
+
+        Parameters
+        ----------
+        model : ModelData
+            Nominal model: the controller's constants.
+        scenario : Scenario
+            Step ``dt`` (s) and reference.
+        smooth_eps : float
+            CSP sigmoid width for gradients, deg.
+        true_plant : PlantParams, optional
+            The simulated plant's parameters (its ``U_COM`` and, without ``plant_mats``, its
+            dynamics).
+        plant_mats : DiscretePlant, optional
+            The simulated plant's matrices at ``scenario.dt``, ``structure.n_plant`` states;
+            required when ``structure.n_plant != 7``.
+        """
         dt_c = scenario.dt * self.structure.sampling.every
         fb = self.hinf.discretize(dt_c) if self.hinf is not None else None
         return loop_inputs(
@@ -109,6 +147,7 @@ class ControllerSetup:
             fb,
             true_plant=true_plant,
             smooth_eps=smooth_eps,
+            plant_mats=plant_mats,
         )
 
 
@@ -117,6 +156,7 @@ def setup_controller(
     gains: GainSet | None = None,
     hinf: ContinuousController | str | Path | None = None,
     sampling: Sampling | None = None,
+    n_plant: int = N_PLANT,
 ) -> ControllerSetup:
     """Prepare one of the four controllers of the paper's Table 2.
 
@@ -124,6 +164,9 @@ def setup_controller(
     ----------
     sampling : Sampling, optional
         Controller rate and sensors; ideal (controller at the plant step) by default.
+    n_plant : int
+        States of the simulated plant (7: the modelled plant; more for a true plant with
+        unmodelled dynamics, whose matrices go to :meth:`ControllerSetup.inputs`).
     """
     gains = gains or GainSet()
     needs_hinf = name.startswith("hinf")
@@ -131,7 +174,7 @@ def setup_controller(
     if needs_hinf:
         K = hinf if isinstance(hinf, ContinuousController) else load_hinf(hinf)
     structure = LoopStructure.for_controller(
-        name, nk=K.A.shape[0] if K is not None else 1, sampling=sampling
+        name, nk=K.A.shape[0] if K is not None else 1, sampling=sampling, n_plant=n_plant
     )
     return ControllerSetup(name, gains, structure, K)
 
@@ -157,13 +200,18 @@ def simulate(
     seeds: list[int] | None = None,
     wind_file: str | Path | None = None,
     options: SimOptions | None = None,
-    true_plant=None,
+    true_plant: PlantParams | None = None,
+    plant_mats: DiscretePlant | None = None,
 ) -> SimResult:
-    """Simulate one controller on one scenario for several seeds in one batch."""
+    """Simulate one controller on one scenario for several seeds in one batch.
+
+    ``true_plant`` and ``plant_mats`` set the simulated plant as in
+    :meth:`ControllerSetup.inputs`; the controller keeps the nominal model.
+    """
     seeds = [0] if seeds is None else list(seeds)
     T_d = wind_torque_batch(scenario, model, seeds, wind_file)
     sim = Simulator(setup.structure, scenario.dt, scenario.n_steps, options)
-    inp = setup.inputs(model, scenario, true_plant=true_plant)
+    inp = setup.inputs(model, scenario, true_plant=true_plant, plant_mats=plant_mats)
     labels = [
         f"{scenario.name}/seed{s}" if wind_file is None else f"{scenario.name}/record"
         for s in seeds

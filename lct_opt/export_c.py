@@ -326,28 +326,37 @@ def record_run(
 ) -> tuple[list[tuple[float, float, float]], np.ndarray]:
     """A closed-loop run with the Python controller, logged at the controller's ticks.
 
-    Returns the measurements the controller received (encoder readings when quantised)
-    and its commands, for a replay check of the generated code.
+    The plant is the one in ``inputs`` (``setup.structure.n_plant`` states, measured
+    through ``inputs.mats["Cy"]``). Returns the measurements the controller received
+    (encoder readings when quantised) and its commands, for a replay check of the generated
+    code.
+
+    Raises
+    ------
+    ValueError
+        When ``inputs`` do not fit ``setup.structure``.
     """
     from .closed_loop import _quantize
     from .experiment import wind_torque_batch
 
     st = setup.structure
+    inputs.check(st)
     smp = st.sampling
     dt_c = scenario.dt * smp.every
     f = controller_function(setup, inputs, dt_c, name="lct_py_ctrl")
-    Ad, Bu, Bw = (inputs.mats[k] for k in ("Ad", "Bu", "Bw"))
+    Ad, Bu, Bw, Cy = (np.asarray(inputs.mats[k]) for k in ("Ad", "Bu", "Bw", "Cy"))
     W = wind_torque_batch(scenario, model, [seed])[0]
     n_ticks = int(round(seconds / dt_c))
-    x = np.zeros(7)
+    x = np.zeros(st.n_plant)
     s = np.zeros(f.size1_in(0))
     r = float(inputs.c[C_NAMES.index("r")])
     meas, us = [], []
     k = 0
     for _ in range(n_ticks):
-        qa = float(ca.DM(_quantize(ca.DM(x[5]), smp.bits_A)))
-        qm = float(ca.DM(_quantize(ca.DM(x[2]), smp.bits_m)))
-        y = (qa, float(x[6]), qm)
+        th_A, om_A, th_m = (float(v) for v in Cy @ x)
+        qa = float(ca.DM(_quantize(ca.DM(th_A), smp.bits_A)))
+        qm = float(ca.DM(_quantize(ca.DM(th_m), smp.bits_m)))
+        y = (qa, om_A, qm)
         u, s_next = f(s, np.array(y), r)
         u = float(u)
         s = np.array(s_next).ravel()

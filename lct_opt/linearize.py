@@ -16,6 +16,7 @@ from .closed_loop import (
     C_NAMES,
     CI,
     MAT_NAMES,
+    PLANT_CY,
     LoopInputs,
     LoopStructure,
     _symbols,
@@ -30,22 +31,23 @@ class DiscreteLoop:
 
     The controller is x_c+ = Ac x_c + Bc y, u_c = Cc x_c + Dc y with y = [theta_A (rad),
     omega_A (rad/s), theta_m (rad)]; the reference is zero (the loop is linear, so a constant
-    reference only shifts the equilibrium). The plant is x+ = Ad x + Bu u_c + Bw T_d.
+    reference only shifts the equilibrium). The plant is x+ = Ad x + Bu u_c + Bw T_d,
+    y = Cy x, with n = ``structure.n_plant`` states (7 for the modelled plant).
 
     Attributes
     ----------
     Ad, Bu, Bw : ndarray
-        Plant, (7, 7), (7, 1) per V, (7, 1) per N m.
-    Cy : ndarray, (3, 7)
+        Plant, (n, n), (n, 1) per V, (n, 1) per N m.
+    Cy : ndarray, (3, n)
         Plant state to measurements.
     Ac, Bc, Cc, Dc : ndarray
         Controller on its active states.
     A : ndarray
-        Closed loop [x; x_c], (7 + n_c) square.
+        Closed loop [x; x_c], (n + n_c) square.
     Bd : ndarray
         Closed loop input matrix for T_d, per N m.
-    Ce : ndarray, (1, 7 + n_c)
-        Closed-loop state to the pointing error e = -theta_A, arcsec.
+    Ce : ndarray, (1, n + n_c)
+        Closed-loop state to the pointing error e = -Cy[0] x = -theta_A, arcsec.
     dt : float
         Step, s.
     """
@@ -74,7 +76,7 @@ class DiscreteLoop:
 
 @lru_cache(maxsize=32)
 def _controller_jacobians(structure: LoopStructure, dt: float) -> ca.Function:
-    n_c = structure.n_state - 7
+    n_c = structure.n_state - structure.n_plant
     cs = ca.SX.sym("cs", n_c)
     y = ca.SX.sym("y", 3)
     m = _symbols(structure)
@@ -89,38 +91,45 @@ def _controller_jacobians(structure: LoopStructure, dt: float) -> ca.Function:
     return ca.Function("lct_ctrl_jac", [cs, y, *[m[n] for n in MAT_NAMES], c], outs)
 
 
-CY = np.zeros((3, 7))
-CY[0, 5] = 1.0  # theta_A = theta_2
-CY[1, 6] = 1.0  # omega_A = omega_2
-CY[2, 2] = 1.0  # theta_m
+CY = PLANT_CY
+"""Measurement map of the 7-state plant (read-only; :data:`lct_opt.closed_loop.PLANT_CY`)."""
 
 
 def discrete_loop(structure: LoopStructure, inputs: LoopInputs, dt: float) -> DiscreteLoop:
     """Linearise the fine-tracking loop of ``inputs`` (exact for the linear regime).
 
     Ideal sampling only (controller at the plant step, no delay); sampled-data loops are
-    periodic, see :func:`lct_opt.simulate.linear_spectral_radius`.
+    periodic, see :func:`lct_opt.simulate.linear_spectral_radius`. The plant is the one in
+    ``inputs`` (``structure.n_plant`` states, measured through ``inputs.mats["Cy"]``).
+
+    Raises
+    ------
+    ValueError
+        For a sampled-data structure, or inputs that do not fit the structure.
     """
     if not structure.sampling.ideal:
         raise ValueError("discrete_loop needs ideal sampling (controller at the plant step)")
-    n_c = structure.n_state - 7
+    inputs.check(structure)
+    n_p = structure.n_plant
+    n_c = structure.n_state - n_p
     c0 = inputs.with_c(r=0.0)
     f = _controller_jacobians(structure, dt)
     Jcc, Jcy, Juc, Juy = (np.array(M) for M in f(np.zeros(n_c), np.zeros(3), *c0.args()))
-    idx = [i - 7 for i in structure.active_states() if i >= 7]
+    idx = [i - n_p for i in structure.active_states() if i >= n_p]
     Ac, Bc = Jcc[np.ix_(idx, idx)], Jcy[idx, :]
     Cc, Dc = Juc[:, idx], Juy
     Ad, Bu, Bw = inputs.mats["Ad"], inputs.mats["Bu"], inputs.mats["Bw"]
-    n = 7 + len(idx)
+    Cy = np.array(inputs.mats["Cy"], dtype=float)
+    n = n_p + len(idx)
     A = np.zeros((n, n))
-    A[:7, :7] = Ad + Bu @ Dc @ CY
-    A[:7, 7:] = Bu @ Cc
-    A[7:, :7] = Bc @ CY
-    A[7:, 7:] = Ac
+    A[:n_p, :n_p] = Ad + Bu @ Dc @ Cy
+    A[:n_p, n_p:] = Bu @ Cc
+    A[n_p:, :n_p] = Bc @ Cy
+    A[n_p:, n_p:] = Ac
     Bd = np.vstack([Bw, np.zeros((len(idx), 1))])
     Ce = np.zeros((1, n))
-    Ce[0, 5] = -RAD2ARCSEC
-    return DiscreteLoop(Ad, Bu, Bw, CY.copy(), Ac, Bc, Cc, Dc, A, Bd, Ce, dt)
+    Ce[0, :n_p] = 0.0 - RAD2ARCSEC * Cy[0]  # 0.0 - keeps unmeasured entries +0.0
+    return DiscreteLoop(Ad, Bu, Bw, Cy, Ac, Bc, Cc, Dc, A, Bd, Ce, dt)
 
 
 def reference_of(inputs: LoopInputs) -> float:

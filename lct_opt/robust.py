@@ -1,20 +1,24 @@
 """Robustness Monte Carlo: sampled true plants against controllers built on the nominal model.
 
 Owns sampling plants from a :class:`~lct_opt.robust_spec.RobustSpec`, the true plant with an
-unmodelled second reflector mode (9 states, linear path only), scoring each plant (linear
-stability, exact stationary RMS, simulated RMS), the statistics, a robust tuning objective
-and the report. Must not tune; the spec format belongs to lct_opt.robust_spec.
+unmodelled second reflector mode (9 states), scoring each plant (linear stability, exact
+stationary RMS, simulated RMS), the statistics, a robust tuning objective and the report.
+Must not tune; the spec format belongs to lct_opt.robust_spec.
 
 What runs on which plant
 ------------------------
 The controllers always keep the nominal model: ``setup.inputs(model, scenario,
-true_plant=sampled)`` changes only the simulated plant. The compiled simulator has a 7-state
-plant fixed in its structure, so the unmodelled mode (``[extra_mode]`` of the spec) enters
+true_plant=sampled, plant_mats=...)`` changes only the simulated plant. When the spec samples
+the unmodelled mode (``[extra_mode]``), the 9-state true plant built here
+(:func:`plant_with_extra_mode`) is the plant of
 
-* the linear stability check and the exact stationary RMS, on the 9-state true plant built
-  here (:func:`plant_with_extra_mode`, :func:`close_loop`), and
-* **not** the simulated RMS, which runs on the 7-state sampled plant. Every result records
-  this (``SampleResult.sim_has_extra_mode`` is always False).
+* the linear stability check and the exact stationary RMS (:func:`close_loop`), and
+* the simulated RMS: the compiled simulator runs the loop structure with ``n_plant = 9``
+  (``SampleResult.sim_has_extra_mode`` is True for those runs).
+
+The 7-state figures (``stable_7``, ``stationary_rms_7``) stay on the sampled plant without
+the mode. Without an extra mode (or with the zero-spread spec) every path runs the 7-state
+structure, the same compiled code as the nominal result.
 
 Determinism: plant i draws its uniforms from ``default_rng(SeedSequence([spec.seed, i]))``,
 one per :data:`~lct_opt.robust_spec.PLANT_FIELDS` entry then three for the extra mode,
@@ -34,6 +38,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .atomic import atomic_write_text
+from .closed_loop import N_PLANT, DiscretePlant
 from .executors import Executor, ExecutorOptions, make_executor
 from .model import RAD2ARCSEC, build_plant, zoh
 from .params import PlantParams
@@ -165,32 +170,6 @@ def sample_plants(
 # ------------------------------------------------------------------- the 9-state plant
 
 
-@dataclass(frozen=True, eq=False)
-class DiscretePlant:
-    """A discrete plant seen through the controller's measurements.
-
-    ``x+ = Ad x + Bu u_c + Bw T_d``, ``y = Cy x`` with y = [theta_A (rad), omega_A (rad/s),
-    theta_m (rad)]; the pointing error is ``e = -Cy[0] x`` (zero reference).
-
-    Attributes
-    ----------
-    Ad : ndarray, (n, n)
-    Bu : ndarray, (n, 1)
-        Per V.
-    Bw : ndarray, (n, 1)
-        Per N m.
-    Cy : ndarray, (3, n)
-    dt : float
-        Step, s.
-    """
-
-    Ad: np.ndarray
-    Bu: np.ndarray
-    Bw: np.ndarray
-    Cy: np.ndarray
-    dt: float
-
-
 def plant_with_extra_mode(params: PlantParams, mode: ExtraMode, dt: float) -> DiscretePlant:
     """The 9-state true plant: the 7-state plant plus an unmodelled reflector mode.
 
@@ -202,7 +181,10 @@ def plant_with_extra_mode(params: PlantParams, mode: ExtraMode, dt: float) -> Di
 
     (and ``omega_A`` alike), states ``[7 plant states, theta_3, omega_3]``, discretised by
     exact zero-order hold. The mode is driven by the rigid body and does not react on it,
-    like the modelled one (spec); ``phi = 0`` leaves every input-output map unchanged.
+    like the modelled one (spec); ``phi = 0`` leaves every input-output map unchanged. The
+    result is the simulated plant of a 9-state loop structure
+    (``setup.with_plant_states(9).inputs(..., plant_mats=plant)``) as well as of
+    :func:`close_loop`.
 
     Parameters
     ----------
@@ -214,6 +196,7 @@ def plant_with_extra_mode(params: PlantParams, mode: ExtraMode, dt: float) -> Di
     Returns
     -------
     DiscretePlant
+        :class:`lct_opt.closed_loop.DiscretePlant` with 9 states.
     """
     pm = build_plant(params)
     w3 = 2.0 * math.pi * mode.f_hz
@@ -294,7 +277,8 @@ class SampleResult:
     sim_diverged : tuple of bool
         Per (scenario, seed).
     sim_has_extra_mode : bool
-        Always False: the simulator's plant has 7 states (module docstring).
+        The simulated runs had the sampled extra mode in their plant (9 states); False
+        when the plant has none or nothing was simulated.
     """
 
     index: int
@@ -343,6 +327,10 @@ class _Task:
     names: tuple[str, ...]
 
 
+TRUE_PLANT_STATES = 9
+"""States of the true plant with the extra mode (:func:`plant_with_extra_mode`)."""
+
+
 def _evaluate_batch(task: _Task) -> list[SampleResult]:
     """Score a batch of plants (a picklable executor task)."""
     from .experiment import wind_torque_batch
@@ -350,15 +338,20 @@ def _evaluate_batch(task: _Task) -> list[SampleResult]:
     from .simulate import SimOptions, Simulator
 
     setup, model = task.setup, task.model
-    sims, winds = [], []
-    if task.simulate:
-        opts = SimOptions(keep_traces=False)
-        for sc in task.scenarios:
-            sims.append(Simulator(setup.structure, sc.dt, sc.n_steps, opts))
-            winds.append(wind_torque_batch(sc, model, list(task.seeds)))
+    # The simulated setup per plant size: the 7-state plant, or the 9-state true plant with
+    # the extra mode; simulators are built (compiled) on first use.
+    setups = {N_PLANT: setup, TRUE_PLANT_STATES: setup.with_plant_states(TRUE_PLANT_STATES)}
+    sims: dict[tuple[int, int], Simulator] = {}
+    opts = SimOptions(keep_traces=False)
+    winds = (
+        [wind_torque_batch(sc, model, list(task.seeds)) for sc in task.scenarios]
+        if task.simulate
+        else []
+    )
     out = []
     for smp in task.samples:
         true_plant = smp.plant
+        n_p = N_PLANT if smp.extra_mode is None else TRUE_PLANT_STATES
         st7, st, rho7, rho, rms7, rms = True, True, 0.0, 0.0, [], []
         sim_rms: list[float] = []
         sim_div: list[bool] = []
@@ -368,18 +361,20 @@ def _evaluate_batch(task: _Task) -> list[SampleResult]:
             wind = sampled_wind(sc, model.wind, task.torque)
             r7 = stationary_error(loop.A, loop.Bd, loop.Ce, wind, sc.dt)
             if smp.extra_mode is not None:
-                A, Bd, Ce = close_loop(
-                    loop, plant_with_extra_mode(smp.plant, smp.extra_mode, sc.dt)
-                )
+                plant = plant_with_extra_mode(smp.plant, smp.extra_mode, sc.dt)
+                A, Bd, Ce = close_loop(loop, plant)
                 r = stationary_error(A, Bd, Ce, wind, sc.dt)
+                sim_inp = setups[n_p].inputs(model, sc, true_plant=true_plant, plant_mats=plant)
             else:
-                r = r7
+                r, sim_inp = r7, inp
             st7, st = st7 and r7.stable, st and r.stable
             rho7, rho = max(rho7, r7.spectral_radius), max(rho, r.spectral_radius)
             rms7.append(r7.rms_arcsec)
             rms.append(r.rms_arcsec)
             if task.simulate:
-                res = sims[k].run(inp, winds[k], sc.window)
+                if (n_p, k) not in sims:
+                    sims[n_p, k] = Simulator(setups[n_p].structure, sc.dt, sc.n_steps, opts)
+                res = sims[n_p, k].run(sim_inp, winds[k], sc.window)
                 sim_rms.extend(s.rms_arcsec for s in res.scores)
                 sim_div.extend(bool(s.diverged) for s in res.scores)
         out.append(
@@ -394,6 +389,7 @@ def _evaluate_batch(task: _Task) -> list[SampleResult]:
                 stationary_rms_7=float(np.mean(rms7)) if st7 else math.inf,
                 sim_rms=tuple(float(x) for x in sim_rms),
                 sim_diverged=tuple(sim_div),
+                sim_has_extra_mode=bool(task.simulate and smp.extra_mode is not None),
             )
         )
     return out
@@ -499,7 +495,8 @@ class RobustResult:
     seeds : tuple of int
     requirement_arcsec : float
     extra_mode : bool
-        The spec sampled the unmodelled mode (linear path only).
+        The spec sampled the unmodelled mode (in the linear, stationary and, when simulated,
+        the simulated figures).
     nominal : SampleResult
         The nominal plant through the public API.
     samples : tuple of SampleResult
@@ -558,7 +555,8 @@ class RobustResult:
             "scenarios": list(self.scenarios),
             "seeds": list(self.seeds),
             "requirement_arcsec": self.requirement_arcsec,
-            "extra_mode_in_linear_path_only": self.extra_mode,
+            "extra_mode": self.extra_mode,
+            "extra_mode_simulated": self.extra_mode and self.simulated,
             "linear_stable_fraction": self.linear_stable_fraction,
             "linear_stable_fraction_7_state": self.linear_stable_fraction_7,
             "stats": {m: self.stats(m).__dict__ for m in metrics},
@@ -849,8 +847,7 @@ def write_robust_report(results: Sequence[RobustResult], out_dir, stem: str = "r
             + (" including the unmodelled 20-30 Hz mode" if r0.extra_mode else "")
             + "; *simulated*: mean window RMS of the compiled simulator (switching, saturation)"
             + (
-                " on the 7-state sampled plant: the simulator cannot carry the 9-state plant, "
-                "so the unmodelled mode is **not** in the simulated figures"
+                " on the same true plant, the unmodelled mode included (9 states)"
                 if r0.extra_mode
                 else ""
             )

@@ -192,21 +192,62 @@ def _functions(structure: LoopStructure, dt: float, n_steps: int, compile: bool)
 @lru_cache(maxsize=32)
 def _linear_jacobian(structure: LoopStructure, dt: float) -> ca.Function:
     """Jacobian of the loop over one controller period (fine tracking held, saturation off),
-    as a function of the loop's inputs."""
+    as a function of the loop's inputs.
+
+    ``lct_lin(s, y, *mats, c) -> (J_s, J_y)``: the state Jacobian with the controller's
+    measurement ``y = Cy x`` (taken once, at the tick) held as its own input, and the
+    Jacobian with respect to that measurement; the loop's is ``J_s + J_y [Cy, 0]``.
+    """
     f = step_function(structure, dt, "linear")
     s = ca.SX.sym("s", structure.n_state)
+    y = ca.SX.sym("y", 3)
     ins = f.sx_in()[2:]
     m = dict(zip(MAT_NAMES, ins[:-1], strict=True))
     sk = s
     for k in range(structure.sampling.every):
-        sk, _ = step_expr(structure, sk, 0.0, m, ins[-1], dt, "linear", tick=k == 0)
-    return ca.Function("lct_lin", [s, *ins], [ca.jacobian(sk, s)])
+        yk = y if k == 0 else None
+        sk, _ = step_expr(structure, sk, 0.0, m, ins[-1], dt, "linear", k == 0, yk)
+    return ca.Function("lct_lin", [s, y, *ins], [ca.jacobian(sk, s), ca.jacobian(sk, y)])
+
+
+def linear_jacobian(structure: LoopStructure, inputs: LoopInputs, dt: float) -> np.ndarray:
+    """Jacobian of the simulator's loop over one controller period, (n_state, n_state).
+
+    Fine tracking held, saturation off, encoders ideal: the exact linear map of the loop's
+    state (the mode flag's row and column are zero). The plant enters with
+    ``structure.n_plant`` states, measured through ``inputs.mats["Cy"]``.
+
+    Raises
+    ------
+    ValueError
+        When ``inputs`` do not fit ``structure`` (see :meth:`LoopInputs.check`).
+    """
+    inputs.check(structure)
+    n_p = structure.n_plant
+    Js, Jy = (
+        np.array(M)
+        for M in _linear_jacobian(structure, dt)(
+            np.zeros(structure.n_state), np.zeros(3), *inputs.args()
+        )
+    )
+    A = Js.copy()
+    A[:, :n_p] += Jy @ np.asarray(inputs.mats["Cy"], dtype=float)
+    return A
 
 
 def linear_spectral_radius(structure: LoopStructure, inputs: LoopInputs, dt: float) -> float:
     """Spectral radius of the fine-tracking loop over one controller period (switch held,
-    saturation off, encoders ideal); < 1 is stable."""
-    A = np.array(_linear_jacobian(structure, dt)(np.zeros(structure.n_state), *inputs.args()))
+    saturation off, encoders ideal); < 1 is stable.
+
+    The loop is the simulator's own step on its true plant (``structure.n_plant`` states,
+    measured through ``inputs.mats["Cy"]``).
+
+    Raises
+    ------
+    ValueError
+        When ``inputs`` do not fit ``structure`` (see :meth:`LoopInputs.check`).
+    """
+    A = linear_jacobian(structure, inputs, dt)
     idx = structure.active_states(sampling=True)
     return float(np.max(np.abs(np.linalg.eigvals(A[np.ix_(idx, idx)]))))
 
@@ -217,6 +258,8 @@ class Simulator:
     Parameters
     ----------
     structure : LoopStructure
+        Fixes the compiled code, including the true plant's state count
+        (``structure.n_plant``); every :class:`LoopInputs` run on it must match it.
     dt : float
         Step, s.
     n_steps : int
@@ -246,7 +289,14 @@ class Simulator:
         return ((t >= window[0] - eps) & (t < window[1] - eps)).astype(float)
 
     def raw(self, inputs: LoopInputs, T_d: np.ndarray) -> np.ndarray:
-        """Run once; returns Y, (ny, N)."""
+        """Run once; returns Y, (ny, N).
+
+        Raises
+        ------
+        ValueError
+            When ``inputs`` do not fit the structure (see :meth:`LoopInputs.check`).
+        """
+        inputs.check(self.structure)
         W = np.asarray(T_d, dtype=float).reshape(1, self.n_steps)
         Y, _ = self._sim(inputs.s0, W, *inputs.args())
         return np.array(Y)
@@ -257,6 +307,7 @@ class Simulator:
             raise ValueError(
                 "the gradient needs a smoothed switch: build the inputs with smooth_eps > 0 (deg)"
             )
+        inputs.check(self.structure)
         W = np.asarray(T_d, dtype=float).reshape(1, self.n_steps)
         J, dc, dK1 = self._obj(inputs.s0, W, *inputs.args(), self.window_weights(window))
         return float(J.ravel()[0]), dc.ravel(), dK1.ravel()
@@ -273,18 +324,26 @@ class Simulator:
         Parameters
         ----------
         inputs : LoopInputs or list of LoopInputs
-            The same loop for every run, or one per run.
+            The same loop for every run, or one per run; each must fit the structure (its
+            plant matrices ``structure.n_plant`` states, its state ``structure.n_state``).
         T_d : ndarray, (n_runs, N)
             Wind torque per run, N m.
         window : tuple of float
             Scoring window, s.
         labels : list of str, optional
+
+        Raises
+        ------
+        ValueError
+            When the batch sizes differ or an input does not fit the structure.
         """
         T_d = np.atleast_2d(np.asarray(T_d, dtype=float))
         n_runs = T_d.shape[0]
         per_run = inputs if isinstance(inputs, list) else [inputs] * n_runs
         if len(per_run) != n_runs:
             raise ValueError("need one LoopInputs per run")
+        for inp in per_run:
+            inp.check(self.structure)
         t0 = time.perf_counter()
         Ys = [self.raw(inp, T_d[i]) for i, inp in enumerate(per_run)]
         wall = time.perf_counter() - t0

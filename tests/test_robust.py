@@ -1,8 +1,10 @@
-"""Tests of lct_opt.robust and lct_opt.robust_spec: sampling, the 9-state true plant, the
-zero-spread identity with the nominal result, determinism across executors, the spec errors.
+"""Tests of lct_opt.robust and lct_opt.robust_spec: sampling, the 9-state true plant (in the
+linear path and in the compiled simulator), the zero-spread identity with the nominal result,
+determinism across executors, the spec errors.
 
 Reference values: the issue's ranges (J_A +-20 %, K_RDC +-30 %, f2 +-10 %, zeta2 0.005-0.02,
-K_DCM and K_b +-10 %, a 20-30 Hz mode) and structural identities stated in each test. No test
+K_DCM and K_b +-10 %, a 20-30 Hz mode), structural identities stated in each test, a NumPy
+loop written out in the test, and the Monte Carlo design of tests/test_stationary.py. No test
 is timing-based.
 """
 
@@ -14,10 +16,12 @@ import math
 import numpy as np
 import pytest
 
+from lct_opt.closed_loop import YI
 from lct_opt.errors import ConfigError
 from lct_opt.executors import ExecutorOptions
-from lct_opt.experiment import setup_controller
+from lct_opt.experiment import setup_controller, simulate, wind_torque_batch
 from lct_opt.linearize import discrete_loop
+from lct_opt.model import RAD2DEG
 from lct_opt.params import load_model
 from lct_opt.robust import (
     DiscretePlant,
@@ -30,8 +34,19 @@ from lct_opt.robust import (
     write_robust_report,
 )
 from lct_opt.robust_spec import PLANT_FIELDS, load_robust_spec
-from lct_opt.scenario import load_scenario
-from lct_opt.stationary import sampled_wind, stationary_error, stationary_rms
+from lct_opt.scenario import Scenario, load_scenario
+from lct_opt.simulate import SimOptions, Simulator, linear_spectral_radius
+from lct_opt.stationary import (
+    sampled_wind,
+    simulated_mean_square,
+    stationary_error,
+    stationary_rms,
+)
+
+Z_MAX = 4.0
+"""z-value of the Monte Carlo tolerance (4 standard errors, as in tests/test_stationary.py)."""
+MODE = ExtraMode(24.0, 0.005, 0.1)
+"""A sampled extra mode at the spec's participation limit (phi = 0.1), lightly damped."""
 
 
 @pytest.fixture(scope="module")
@@ -162,6 +177,121 @@ def test_extra_mode_shows_at_its_frequency(model):
     assert np.min(np.abs(f - 24.0)) < 0.01
 
 
+# ------------------------------------------------ the 9-state plant in the simulator
+
+
+def _sim9(name: str, sc: Scenario):
+    """The 9-state setup of a controller and its compiled simulator on ``sc``."""
+    setup = setup_controller(name).with_plant_states(9)
+    return setup, Simulator(setup.structure, sc.dt, sc.n_steps)
+
+
+@pytest.mark.parametrize("name", ["p", "p+lqrdob"])
+def test_simulated_extra_mode_without_participation_is_the_7_state_plant(model, name):
+    # phi = 0: theta_A, omega_A and theta_m do not see the mode, and the 7-state block of the
+    # 9-state ZOH is the 7-state ZOH (block-triangular A) up to the rounding of expm.
+    sc = load_scenario("v15-a6")
+    setup7 = setup_controller(name)
+    setup9, sim9 = _sim9(name, sc)
+    W = wind_torque_batch(sc, model, [0])[0]
+    Y7 = Simulator(setup7.structure, sc.dt, sc.n_steps).raw(setup7.inputs(model, sc), W)
+    plant = plant_with_extra_mode(model.plant, ExtraMode(25.0, 0.01, 0.0), sc.dt)
+    Y9 = sim9.raw(setup9.inputs(model, sc, plant_mats=plant), W)
+    assert np.max(np.abs(Y9[YI["theta_A"]] - Y7[YI["theta_A"]])) <= 1e-12  # rad
+    np.testing.assert_array_equal(Y9[YI["fine"]], Y7[YI["fine"]])
+
+
+def test_simulated_9_state_p_loop_equals_numpy_loop(model):
+    # The saturated P loop on the 9-state plant written out in NumPy:
+    # u_k = sat(K_p (r - Cy[0] x_k) 180/pi), x_{k+1} = Ad x_k + Bu u_k + Bw T_k.
+    sc = load_scenario("v15-a6")
+    setup9, sim9 = _sim9("p", sc)
+    plant = plant_with_extra_mode(model.plant, MODE, sc.dt)
+    W = wind_torque_batch(sc, model, [0])[0]
+    Y = sim9.raw(setup9.inputs(model, sc, plant_mats=plant), W)
+    r, U = math.radians(sc.step_deg), model.plant.U_COM
+    x, theta = np.zeros(9), np.empty(sc.n_steps)
+    for k in range(sc.n_steps):
+        theta[k] = plant.Cy[0] @ x
+        u = min(max(model.K_p * (r - theta[k]) * RAD2DEG, -U), U)
+        x = plant.Ad @ x + plant.Bu[:, 0] * u + plant.Bw[:, 0] * W[k]
+    assert np.max(np.abs(Y[YI["theta_A"]] - theta)) <= 1e-9  # rad, as in test_simulator
+    # and the mode is visible: the 7-state run differs by far more than that
+    setup7 = setup_controller("p")
+    Y7 = Simulator(setup7.structure, sc.dt, sc.n_steps).raw(setup7.inputs(model, sc), W)
+    assert np.max(np.abs(Y[YI["theta_A"]] - Y7[YI["theta_A"]])) > 1e-7
+
+
+@pytest.mark.parametrize("name", ["p", "p+lqrdob", "hinf+lqrdob"])
+def test_9_state_spectral_radius_is_the_stationary_paths(model, name):
+    # The simulator's linearisation (its own step on the 9-state plant) and the stationary
+    # path's loop (close_loop on the linearised controller) are the same matrix.
+    sc = load_scenario("v15-a6")
+    setup7 = setup_controller(name)
+    setup9 = setup7.with_plant_states(9)
+    plant = plant_with_extra_mode(model.plant, MODE, sc.dt)
+    inp9 = setup9.inputs(model, sc, plant_mats=plant)
+    rho_sim = linear_spectral_radius(setup9.structure, inp9, sc.dt)
+    loop9 = discrete_loop(setup9.structure, inp9, sc.dt)
+    loop7 = discrete_loop(setup7.structure, setup7.inputs(model, sc), sc.dt)
+    A, Bd, Ce = close_loop(loop7, plant)
+    np.testing.assert_array_equal(loop9.A, A)
+    np.testing.assert_array_equal(loop9.Ce, Ce)
+    rho_cl = float(np.max(np.abs(np.linalg.eigvals(A))))
+    assert rho_sim == pytest.approx(rho_cl, rel=1e-12)
+    # The lightly damped mode is in: |exp(s dt)| of the mode itself, exp(-zeta w dt), sets
+    # the radius here (above the 7-state loop's for P and P+LQR-DOB).
+    w3 = 2 * math.pi * MODE.f_hz
+    assert rho_sim >= math.exp(-MODE.zeta * w3 * sc.dt) - 1e-6
+    assert rho_sim != linear_spectral_radius(setup7.structure, setup7.inputs(model, sc), sc.dt)
+
+
+def test_9_state_monte_carlo_agrees_with_the_stationary_rms(model):
+    # The design of tests/test_stationary.py (v = 15 m/s, a = 2 m/s, 80 s, window [20, 80] s,
+    # gust_scaling "expected", 64 seeds, |z| < 4) on the 9-state plant. The mode moves the
+    # stationary RMS by far less than the Monte Carlo error here (it is barely excited by
+    # the wind), so this checks the simulated 9-state loop against its exact figure; the
+    # deterministic tests above show the mode is in the simulation.
+    sc = Scenario(
+        "mc-v15-a2",
+        15.0,
+        2.0,
+        seed=4242,
+        horizon=80.0,
+        window=(20.0, 80.0),
+        gust_scaling="expected",
+    )
+    setup9 = setup_controller("p+lqrdob").with_plant_states(9)
+    plant = plant_with_extra_mode(model.plant, MODE, sc.dt)
+    loop = discrete_loop(setup9.structure, setup9.inputs(model, sc, plant_mats=plant), sc.dt)
+    exact = stationary_error(loop.A, loop.Bd, loop.Ce, sampled_wind(sc, model.wind), sc.dt)
+    res = simulate(
+        setup9, sc, model, list(range(64)), options=SimOptions(keep_traces=False), plant_mats=plant
+    )
+    est = simulated_mean_square(
+        [s.rms_arcsec for s in res.scores], sc.window, [s.diverged for s in res.scores]
+    )
+    assert est.n_diverged == 0
+    assert abs(est.z_score(exact)) < Z_MAX, (exact.rms_arcsec, est.rms_arcsec, est.rms_std_error)
+
+
+def test_plant_size_mismatches_are_refused(model):
+    sc = load_scenario("v15-a6")
+    setup7 = setup_controller("p+lqrdob")
+    setup9, sim9 = _sim9("p+lqrdob", sc)
+    plant = plant_with_extra_mode(model.plant, MODE, sc.dt)
+    with pytest.raises(ValueError, match="plant_mats"):
+        setup9.inputs(model, sc)  # a 9-state structure needs the plant's matrices
+    with pytest.raises(ValueError, match="with_plant_states"):
+        setup7.inputs(model, sc, plant_mats=plant)
+    with pytest.raises(ValueError, match="discretise the plant at the loop's step"):
+        setup9.inputs(model, sc, plant_mats=plant_with_extra_mode(model.plant, MODE, 2e-3))
+    with pytest.raises(ValueError, match="9-state plant"):
+        sim9.run(setup7.inputs(model, sc), np.zeros((1, sc.n_steps)), sc.window)
+    with pytest.raises(ValueError, match="Cy"):
+        DiscretePlant(plant.Ad, plant.Bu, plant.Bw, plant.Cy[:, :7], sc.dt)
+
+
 # ----------------------------------------------------------------------- Monte Carlo
 
 
@@ -178,6 +308,25 @@ def test_zero_spread_reproduces_the_nominal_result_bit_for_bit(spec, model, name
     assert res.nominal.stationary_rms == stationary_rms(setup, model, sc).rms_arcsec
     st = res.stats("simulated")
     assert st.median == st.worst == st.nominal
+
+
+def test_monte_carlo_simulates_the_extra_mode(spec, model):
+    # With the mode's participation forced to 0 the simulated figures are the 7-state
+    # plant's (to the rounding of the 9-state ZOH); with the shipped range they move.
+    setup = setup_controller("p+lqrdob")
+    off = dataclasses.replace(spec, extra_mode=dataclasses.replace(spec.extra_mode, enabled=False))
+    phi0 = dataclasses.replace(
+        spec, extra_mode=dataclasses.replace(spec.extra_mode, participation=(0.0, 0.0))
+    )
+    a = run_robust(setup, model, off, n_samples=2)
+    b = run_robust(setup, model, phi0, n_samples=2)
+    c = run_robust(setup, model, spec, n_samples=2)
+    for sa, sb, sc_ in zip(a.samples, b.samples, c.samples, strict=True):
+        assert not sa.sim_has_extra_mode and sb.sim_has_extra_mode and sc_.sim_has_extra_mode
+        np.testing.assert_allclose(sb.sim_rms, sa.sim_rms, rtol=1e-9)
+        assert sc_.sim_rms != sa.sim_rms
+        assert sc_.stationary_rms_7 == sa.stationary_rms_7
+    assert c.to_dict()["extra_mode_simulated"] is True
 
 
 def test_same_numbers_serial_and_local_executor(spec, model):
