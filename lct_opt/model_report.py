@@ -66,7 +66,15 @@ def model_report(model: ModelData) -> dict:
     k_T = model.wind.k_T
     torque_at = {str(v): k_T * v * v for v in (10, 15, 20)}
     off = plant.p_offset_deg_per_torque(model.K_p)
+    from .wind import davenport_filter
+
+    fit = {}
+    for v in (10.0, 15.0, 20.0):
+        err = davenport_filter(v, model.wind.L_u, model.wind.kappa).fit_error_db(1e-3, 50.0)
+        fit[f"{v:g}"] = {"max_db": float(err.max_db), "rms_db": float(err.rms_db)}
     return {
+        "davenport_fit_db_1e-3_to_50Hz": fit,
+        "wind_L_u_m": model.wind.L_u,
         "model_file": str(model.path),
         "model_hash": model.hash,
         "calibration": None if model.calibration_path is None else str(model.calibration_path),
@@ -121,6 +129,9 @@ def format_model_report(rep: dict) -> str:
         f"  k_T = {dc['k_T_Nm_s2_per_m2']:.4g} N m s^2/m^2 "
         f"(physical {dc['k_T_physical_Nm_s2_per_m2']:.4g})",
     ]
+    for v, e in rep["davenport_fit_db_1e-3_to_50Hz"].items():
+        lines.append(f"  Davenport filter fit at {v:>2} m/s (L_u {rep['wind_L_u_m']:.0f} m): max "
+                     f"{e['max_db']:.3f} dB, RMS {e['rms_db']:.3f} dB over 1e-3 to 50 Hz")
     for v, T in dc["mean_wind_torque_Nm"].items():
         lines.append(
             f"  mean wind {v:>2} m/s: T = {T:9.1f} N m, P offset "
