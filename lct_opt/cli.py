@@ -364,6 +364,7 @@ def cmd_export_c(args: argparse.Namespace) -> int:
                 f"steps: max relative error {err:.3g} against the Python controller"
             )
         except ExportError as exc:
+            d["replay_not_checked"] = str(exc)
             lines.append(f"  not checked: {exc}")
     _emit(d, args.json, "\n".join(lines))
     return 0

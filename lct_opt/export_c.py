@@ -377,6 +377,7 @@ def build_and_replay(out: str | Path, cc: str | None = None) -> np.ndarray:
     cc = cc or shutil.which("gcc") or shutil.which("cc")
     if cc is None:
         raise ExportError("no C compiler found: install gcc (or set CC) to build the export")
+    out = out.resolve()
     exe = out / "replay"
     srcs = [f"{PREFIX}.c", f"{PREFIX}_core.c", f"{PREFIX}_replay.c"]
     proc = subprocess.run(
