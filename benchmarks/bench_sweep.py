@@ -2,9 +2,9 @@
 
 The workload is one sweep spec (written to a temporary folder): the four controllers on a
 wind grid of the 20 s v15-a6 settings, every cell computed afresh (a new output folder per
-repeat, so nothing comes from the cache). Each executor is started once and warmed up by one
-untimed sweep (imports, shared objects loaded in every worker); the timed repeats are
-interleaved (serial, local, dask, serial, ...) and the figures are their medians.
+repeat, so nothing comes from the cache). Each executor is started, warmed up by one untimed
+sweep (imports, shared objects loaded in every worker), timed over the repeats and closed
+before the next starts, so no idle executor shares the cores; the figures are medians.
 
 Reported:
 
@@ -128,37 +128,34 @@ def main() -> None:
         out["runs_per_sweep"] = spec.n_runs
         model = load_model()
         first_task = make_batches(plan_cells(spec, model), model)[0][0]
-        execs: dict[str, tuple[Executor, int]] = {"serial": (Executor(), 1)}
-        execs["local"] = (LocalExecutor(workers), workers)
-        try:
-            execs["dask"] = (DaskExecutor(workers), workers)
-        except ImportError as exc:  # MissingExtraError: the dask extra is not installed
-            out["dask"] = {"skipped": str(exc)}
-        try:
-            for kind, (ex, n) in execs.items():  # untimed: imports and shared objects
-                _sweep_once(ex, spec, tmp / f"warm-{kind}", kind, n)
-            walls: dict[str, list[float]] = {k: [] for k in execs}
-            share: dict[str, list[float]] = {k: [] for k in execs}
-            for r in range(repeats):  # interleaved, so that a change of load hits all alike
-                for kind, (ex, n) in execs.items():
+        makers = {"serial": (lambda: Executor(), 1), "local": (lambda: LocalExecutor(workers),
+                                                             workers)}
+        makers["dask"] = (lambda: DaskExecutor(workers), workers)
+        # One executor alive at a time: idle Dask workers (heartbeats, event loops) and an idle
+        # pool would otherwise share the two cores with the one being timed.
+        for kind, (make, n) in makers.items():
+            try:
+                ex = make()
+            except ImportError as exc:  # MissingExtraError: the dask extra is not installed
+                out[kind] = {"skipped": str(exc)}
+                continue
+            try:
+                _sweep_once(ex, spec, tmp / f"warm-{kind}", kind, n)  # imports, shared objects
+                walls, share = [], []
+                for r in range(repeats):
                     got = _sweep_once(ex, spec, tmp / f"{kind}-{r}", kind, n)
-                    walls[kind].append(got["wall_s"])
-                    share[kind].append(got["cpu_s"] / (n * got["wall_s"]))
+                    walls.append(got["wall_s"])
+                    share.append(got["cpu_s"] / (n * got["wall_s"]))
                     out.setdefault(kind, {}).update(runs=got["runs"], tasks=got["tasks"])
-            for kind, (ex, n) in execs.items():
-                wall = statistics.median(walls[kind])
+                wall = statistics.median(walls)
                 runs = out[kind]["runs"]
-                out[kind].update(
-                    wall_s=wall,
-                    runs_per_s=runs / wall,
-                    runs_per_s_per_core=runs / wall / n,
-                    cpu_share=statistics.median(share[kind]),
-                )
+                out[kind].update(wall_s=wall, runs_per_s=runs / wall,
+                                 runs_per_s_per_core=runs / wall / n,
+                                 cpu_share=statistics.median(share))
                 if kind != "serial":
                     out[kind].update(_task_overhead(ex, repeats))
                     out[kind]["per_batch_overhead_s"] = _batch_overhead(ex, first_task, repeats)
-        finally:
-            for ex, _ in execs.values():
+            finally:
                 ex.close()
     out["load_average_1min"] = [load0[0], os.getloadavg()[0]]
     base = out["serial"]["runs_per_s"]
