@@ -19,7 +19,7 @@ from .gains import GainSet
 from .params import ModelData
 from .scenario import Scenario
 from .simulate import SimOptions, Simulator
-from .tuning_spec import Penalties, TuningSpec
+from .tuning_spec import MODEL_OBJECTIVES, Penalties, TuningSpec
 
 C_PARAMS = ("L1", "L2", "lam", "k_b", "k_f", "delta_h")
 """Tunable parameters that enter the compiled loop directly as entries of ``c``."""
@@ -86,6 +86,11 @@ class TuningObjective:
         self.winds = [wind_torque_batch(sc, model, list(self.seeds)) for sc in scenarios]
         self.n_evals = 0
         self.n_grads = 0
+        self._robust_spec = None
+        if spec.objective.startswith("robust"):
+            from .robust_spec import load_robust_spec
+
+            self._robust_spec = load_robust_spec(spec.robust_spec)
 
     # -- coordinates -------------------------------------------------------------------
     def gains(self, u: np.ndarray) -> GainSet:
@@ -100,8 +105,29 @@ class TuningObjective:
         )
 
     # -- exact evaluation ----------------------------------------------------------------
-    def evaluate_gains(self, gains: GainSet) -> Evaluation:
+    def _model_objective(self, setup: ControllerSetup) -> Evaluation:
+        """Exact stationary RMS (or its mean/p90 over sampled plants), no simulation."""
+        if self.spec.objective == "stationary":
+            from .stationary import stationary_objective
+
+            value = stationary_objective(setup, self.model, self.scenarios)
+        else:
+            from .robust import robust_objective
+
+            stat = "p90" if self.spec.objective == "robust-p90" else "mean"
+            value = robust_objective(setup, self.model, self._robust_spec, statistic=stat)
+        self.n_evals += 1
+        diverged = not value < DIVERGED_COST
+        value = DIVERGED_COST if diverged else float(value)
+        S = len(self.scenarios)
+        return Evaluation(value, np.full(S, value), [np.array([value])] * S, diverged)
+
+    def evaluate_gains(self, gains: GainSet, simulated: bool = False) -> Evaluation:
+        """The objective at a gain set; ``simulated`` forces the simulated RMS whatever the
+        spec's objective (the reported numbers always are)."""
         setup = ControllerSetup(self.setup.name, gains, self.setup.structure, self.setup.hinf)
+        if not simulated and self.spec.objective in MODEL_OBJECTIVES:
+            return self._model_objective(setup)
         per_scen, per_seed, diverged, pen = [], [], False, 0.0
         for sc, sim, W in zip(self.scenarios, self.sims, self.winds, strict=True):
             res = sim.run(setup.inputs(self.model, sc), W, sc.window)

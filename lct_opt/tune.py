@@ -19,7 +19,7 @@ import numpy as np
 
 from .gains import GainSet
 from .objective import TuningObjective
-from .tuning_spec import TuningSpec
+from .tuning_spec import MODEL_OBJECTIVES, TuningSpec
 
 ProgressFn = Callable[[dict], None]
 
@@ -397,7 +397,15 @@ def tune(
         if fg < f_best:
             x_best, f_best = xg, fg
         ck.save({"stage": "polish", "best_x": x_best, "best_f": f_best, "stages": stages})
-    if method in ("two-stage", "ipopt"):
+    if method in ("two-stage", "ipopt") and spec.objective in MODEL_OBJECTIVES:
+        stages.append(
+            {
+                "stage": "ipopt",
+                "status": f"skipped: the {spec.objective} objective "
+                "has no compiled gradient; the global stage's best is kept",
+            }
+        )
+    elif method in ("two-stage", "ipopt"):
         xp, info = _polish_ipopt(obj, spec, x_best, progress)
         fp = obj.evaluate(xp).value
         info["exact_objective"] = fp
@@ -410,7 +418,7 @@ def tune(
     names = [sc.name for sc in obj.scenarios]
 
     def per(o: TuningObjective, g: GainSet) -> tuple[dict[str, list[float]], float]:
-        ev = o.evaluate_gains(g)
+        ev = o.evaluate_gains(g, simulated=True)
         return {n: [float(v) for v in ev.per_seed[i]] for i, n in enumerate(names)}, ev.value
 
     tr, ftr = per(obj, gains)

@@ -15,7 +15,11 @@ from .scenario import REPO_ROOT
 from .tomlio import Fields, file_sha256, load_toml
 
 DEFAULT_SPEC_FILE = REPO_ROOT / "tuning" / "dob_cpc.toml"
-OBJECTIVES = ("mean", "worst")
+OBJECTIVES = ("mean", "worst", "stationary", "robust-mean", "robust-p90")
+"""Simulated mean over seeds, worst scenario, exact stationary RMS, and the mean or p90 over
+sampled plants (lct_opt.robust, with the exact stationary RMS per plant)."""
+MODEL_OBJECTIVES = ("stationary", "robust-mean", "robust-p90")
+"""Objectives computed without simulation: the global stage only (no IPOPT polish)."""
 OPTIMIZERS = ("two-stage", "ipopt", "cma", "de")
 POSITIVE = ("L2", "lam", "Q", "R")
 
@@ -169,7 +173,12 @@ class TuningSpec:
     params : tuple of ParamSpec
     objective : str
         ``"mean"``: mean RMS over training seeds (per scenario, or averaged over scenarios);
-        ``"worst"``: the worst scenario's mean RMS (min-max, for ``--robust``).
+        ``"worst"``: the worst scenario's mean RMS (min-max, for ``--robust``);
+        ``"stationary"``: the exact stationary RMS (no seeds); ``"robust-mean"`` and
+        ``"robust-p90"``: its mean or p90 over the plants of ``robust_spec``. The last three
+        run the global stage only; every reported number is still simulated.
+    robust_spec : Path or None
+        Robustness spec for the robust objectives (default ``tuning/robust.toml``).
     train_seeds, heldout_seeds : tuple of int
     optimizer : OptimizerSpec
     penalties : Penalties
@@ -188,6 +197,7 @@ class TuningSpec:
     optimizer: OptimizerSpec = field(default_factory=OptimizerSpec)
     penalties: Penalties = field(default_factory=Penalties)
     sampling: SamplingSpec = field(default_factory=SamplingSpec)
+    robust_spec: Path | None = None
     path: Path | None = None
     hash: str = ""
 
@@ -223,6 +233,12 @@ def load_tuning_spec(path: str | Path | None = None) -> TuningSpec:
     objective = tune.string("objective", "mean", OBJECTIVES)
     train = _seeds(tune, "train_seeds", (0, 1, 2, 3))
     held = _seeds(tune, "heldout_seeds", (100, 101, 102, 103))
+    rspec = tune.string("robust_spec", "")
+    robust_path = (
+        (p.parent / rspec)
+        if rspec and not Path(rspec).is_absolute()
+        else (Path(rspec) if rspec else None)
+    )
     if set(train) & set(held):
         raise tune.error(
             "heldout_seeds",
@@ -302,6 +318,7 @@ def load_tuning_spec(path: str | Path | None = None) -> TuningSpec:
         opt,
         penalties,
         smp,
+        robust_path,
         p,
         file_sha256(p),
     )

@@ -241,3 +241,32 @@ def test_min_max_over_scenarios_improves_the_worst_case(spec, model):
     assert res.objective < res.baseline_objective
     worst = max(np.mean(v) for v in res.train_rms.values())
     assert res.objective == pytest.approx(worst, rel=1e-12)  # the objective is the worst case
+
+
+def test_stationary_objective_tunes_and_reports_simulated_numbers(spec, model):
+    """objective = "stationary": the exact stationary RMS drives the search; the reported
+    training and held-out figures are still simulated (seeds 0, 1 and 100-102)."""
+    small = dataclasses.replace(
+        spec,
+        objective="stationary",
+        params=spec.params[:2],
+        optimizer=dataclasses.replace(spec.optimizer, global_evals=24),
+    )
+    obj = _objective(small, model)
+    exact = obj.evaluate(obj.start()).value
+    simulated = obj.evaluate_gains(obj.base, simulated=True).value
+    assert exact != simulated  # two different measures of the same gain set
+    res = tune(obj, _objective(small, model, seeds=small.heldout_seeds))
+    assert res.stages[-1]["status"].startswith("skipped")
+    assert res.heldout < res.baseline_heldout
+    assert set(res.train_rms["v15-a6"]) and len(res.train_rms["v15-a6"]) == 2
+
+
+def test_robust_objective_evaluates(spec, model):
+    small = dataclasses.replace(spec, objective="robust-mean", params=spec.params[:2])
+    obj = _objective(small, model)
+    ev = obj.evaluate(obj.start())
+    assert np.isfinite(ev.value) and not ev.diverged
+    # The mean over sampled plants differs from the nominal exact RMS.
+    nominal = _objective(dataclasses.replace(small, objective="stationary"), model)
+    assert ev.value != nominal.evaluate(nominal.start()).value
