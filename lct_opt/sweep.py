@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 
 from .atomic import atomic_write_json
-from .closed_loop import LoopStructure
+from .closed_loop import LoopStructure, Sampling
 from .errors import ConfigError
 from .executors import Executor, ExecutorOptions, make_executor
 from .experiment import ContinuousController, load_hinf, setup_controller, simulate
@@ -347,6 +347,7 @@ class _Planned:
     scenario: Scenario
     definition: dict
     key: str
+    sampling: Sampling | None = None
 
 
 def _grid_entry(spec: SweepSpec, cell: Cell) -> ControllerEntry:
@@ -367,6 +368,9 @@ def plan_cells(spec: SweepSpec, model: ModelData) -> list[_Planned]:
         "sim_options": asdict(SIM_OPTIONS),
     }
     retune_hash = source_hash(RETUNE_SOURCES)
+    smp = spec.sampling.sampling(spec.base.dt)
+    if not smp.ideal:
+        common["sampling"] = asdict(smp)  # ideal sampling keeps the earlier cache keys
     out = []
     for cell in expand_cells(spec):
         entry = _grid_entry(spec, cell)
@@ -388,7 +392,7 @@ def plan_cells(spec: SweepSpec, model: ModelData) -> list[_Planned]:
             if not entry.retune or entry.tuning_spec is None
             else {"spec_hash": entry.tuning_spec.hash, "sources": retune_hash},
         }
-        out.append(_Planned(cell, entry, res, gains, sc, definition, _sha(definition)))
+        out.append(_Planned(cell, entry, res, gains, sc, definition, _sha(definition), smp))
     return out
 
 
@@ -433,6 +437,7 @@ class BatchTask:
     hinf: ContinuousController | None
     model: ModelData
     cells: tuple[TaskCell, ...]
+    sampling: Sampling | None = None
 
     @property
     def n_runs(self) -> int:
@@ -493,7 +498,7 @@ def run_batch(task: BatchTask) -> BatchOutcome:
         if tc.retune is not None:
             gains, doc = _retune(task, tc)
             retuned = {"params": gains.as_dict(), "gainset": doc}
-        setup = setup_controller(task.controller, gains, task.hinf)
+        setup = setup_controller(task.controller, gains, task.hinf, task.sampling)
         res = simulate(setup, tc.scenario, task.model, list(tc.seeds), options=SIM_OPTIONS)
         sc = res.scores
         results.append(
@@ -569,6 +574,7 @@ def _task(chunk: list[_Planned], model: ModelData) -> BatchTask:
             )
             for p in chunk
         ),
+        first.sampling,
     )
 
 

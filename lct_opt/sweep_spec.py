@@ -45,7 +45,7 @@ from .errors import ConfigError
 from .gains import UNITS, GainSet
 from .scenario import REPO_ROOT, Scenario, load_scenario
 from .tomlio import Fields, file_sha256, load_toml
-from .tuning_spec import TuningSpec, load_tuning_spec
+from .tuning_spec import SamplingSpec, TuningSpec, load_tuning_spec
 
 SWEEP_DIR = REPO_ROOT / "sweeps"
 """The shipped sweep specs."""
@@ -202,6 +202,8 @@ class SweepSpec:
     param_sweeps : tuple of ParamSweep
     model_file : Path or None
         Model data file; None: the shipped model (with its calibration overlay).
+    sampling : SamplingSpec
+        Controller rate and sensors for every cell (``[sampling]``; ideal by default).
     path : Path or None
         The spec file.
     hash : str
@@ -218,6 +220,7 @@ class SweepSpec:
     controllers: tuple[ControllerEntry, ...]
     param_sweeps: tuple[ParamSweep, ...] = ()
     model_file: Path | None = None
+    sampling: SamplingSpec = SamplingSpec()
     path: Path | None = None
     hash: str = ""
     text: str = ""
@@ -578,6 +581,15 @@ def load_sweep_spec(ref: str | Path) -> SweepSpec:
             tab = Fields(raw, p, f"param_sweeps[{i}]")
             sweeps.append(_param_sweep(tab, base_dir, base, seeds, hinf))
         _unique_labels(p, [s.entry for s in sweeps], "param_sweeps")
+    stab = root.table("sampling", required=False)
+    rate = stab.number("rate_hz", positive=True, unit="Hz") if "rate_hz" in stab.data else None
+    sampling = SamplingSpec(rate, stab.integer("delay", 0), stab.integer("bits_A", 0),
+                            stab.integer("bits_m", 0), stab.boolean("diff_velocity", False))
+    stab.reject_unknown()
+    try:
+        sampling.sampling(base.dt)
+    except ValueError as exc:
+        raise stab.error("rate_hz", str(exc), "choose a rate that divides the plant rate") from exc
     root.reject_unknown()
     if not entries and not sweeps:
         raise root.error(
@@ -592,6 +604,7 @@ def load_sweep_spec(ref: str | Path) -> SweepSpec:
         controllers=tuple(entries),
         param_sweeps=tuple(sweeps),
         model_file=model_file,
+        sampling=sampling,
         path=p,
         hash=file_sha256(p),
         text=p.read_text(encoding="utf-8"),

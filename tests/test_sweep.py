@@ -436,3 +436,28 @@ def test_importing_the_sweep_does_not_import_dask():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+
+
+def test_sampling_table_runs_the_sampled_controller(spec_file, serial, tmp_path):
+    """[sampling] puts a slower controller in every cell; ideal keeps the cache keys."""
+    text = spec_file.read_text().split("[[param_sweeps]]")[0]
+    _write(tmp_path, "base.toml", BASE)
+    ideal = load_sweep_spec(_write(tmp_path, "ideal.toml", text))
+    slow = load_sweep_spec(_write(tmp_path, "slow.toml", text + "\n[sampling]\nrate_hz = 500.0\n"))
+    from lct_opt import load_model
+
+    model = load_model()
+    k_ideal = {p.key for p in plan_cells(ideal, model)}
+    assert k_ideal <= {c.key for c in serial.cells}  # unchanged by the new table
+    assert not k_ideal & {p.key for p in plan_cells(slow, model)}
+    res = run_sweep(slow, tmp_path / "out", SweepOptions(ExecutorOptions("serial")))
+
+    def where(c):
+        return (c.cell.controller, c.cell.mean_speed, c.cell.gust_amplitude)
+
+    base = {where(c): c for c in serial.cells if c.cell.kind == "grid"}
+    changed = [c for c in res.cells if c.rms_arcsec != base[where(c)].rms_arcsec]
+    assert changed  # a 500 Hz controller scores differently from the 1 kHz one
+    bad = _write(tmp_path, "bad.toml", text + "\n[sampling]\nrate_hz = 300.0\n")
+    with pytest.raises(ConfigError, match="sampling.rate_hz"):
+        load_sweep_spec(bad)
