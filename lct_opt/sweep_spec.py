@@ -45,7 +45,7 @@ from .errors import ConfigError
 from .gains import UNITS, GainSet
 from .scenario import REPO_ROOT, Scenario, load_scenario
 from .tomlio import Fields, file_sha256, load_toml
-from .tuning_spec import SamplingSpec, TuningSpec, load_tuning_spec
+from .tuning_spec import SamplingSpec, TuningSpec, load_tuning_spec, read_sampling
 
 SWEEP_DIR = REPO_ROOT / "sweeps"
 """The shipped sweep specs."""
@@ -581,15 +581,7 @@ def load_sweep_spec(ref: str | Path) -> SweepSpec:
             tab = Fields(raw, p, f"param_sweeps[{i}]")
             sweeps.append(_param_sweep(tab, base_dir, base, seeds, hinf))
         _unique_labels(p, [s.entry for s in sweeps], "param_sweeps")
-    stab = root.table("sampling", required=False)
-    rate = stab.number("rate_hz", positive=True, unit="Hz") if "rate_hz" in stab.data else None
-    sampling = SamplingSpec(rate, stab.integer("delay", 0), stab.integer("bits_A", 0),
-                            stab.integer("bits_m", 0), stab.boolean("diff_velocity", False))
-    stab.reject_unknown()
-    try:
-        sampling.sampling(base.dt)
-    except ValueError as exc:
-        raise stab.error("rate_hz", str(exc), "choose a rate that divides the plant rate") from exc
+    sampling = read_sampling(root, base.dt)
     root.reject_unknown()
     if not entries and not sweeps:
         raise root.error(

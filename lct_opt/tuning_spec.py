@@ -224,6 +224,30 @@ def _seeds(tab: Fields, key: str, default: tuple[int, ...]) -> tuple[int, ...]:
     return tuple(val)
 
 
+def read_sampling(root: Fields, dt: float | None = None) -> SamplingSpec:
+    """The optional ``[sampling]`` table of a spec file (tuning or sweep).
+
+    Parameters
+    ----------
+    root : Fields
+        The file's root table.
+    dt : float, optional
+        Plant step, s; when given, the rate must be a whole number of steps.
+    """
+    stab = root.table("sampling", required=False)
+    rate = stab.number("rate_hz", positive=True, unit="Hz") if "rate_hz" in stab.data else None
+    smp = SamplingSpec(rate, stab.integer("delay", 0), stab.integer("bits_A", 0),
+                       stab.integer("bits_m", 0), stab.boolean("diff_velocity", False))
+    stab.reject_unknown()
+    if dt is not None:
+        try:
+            smp.sampling(dt)
+        except ValueError as exc:
+            raise stab.error("rate_hz", str(exc),
+                             "choose a rate that divides the plant rate") from exc
+    return smp
+
+
 def load_tuning_spec(path: str | Path | None = None) -> TuningSpec:
     """Load and validate a tuning spec; errors name the file, the field and the fix."""
     p = DEFAULT_SPEC_FILE if path is None else Path(path)
@@ -298,16 +322,7 @@ def load_tuning_spec(path: str | Path | None = None) -> TuningSpec:
         settling=pen.number("settling", 0.0, nonneg=True, unit="arcsec/s"),
     )
     pen.reject_unknown()
-    stab = root.table("sampling", required=False)
-    rate = stab.number("rate_hz", positive=True, unit="Hz") if "rate_hz" in stab.data else None
-    smp = SamplingSpec(
-        rate,
-        stab.integer("delay", 0),
-        stab.integer("bits_A", 0),
-        stab.integer("bits_m", 0),
-        stab.boolean("diff_velocity", False),
-    )
-    stab.reject_unknown()
+    smp = read_sampling(root)
     root.reject_unknown()
     return TuningSpec(
         controller,
