@@ -1,5 +1,9 @@
 """Sweep throughput: serial vs the local process pool vs Dask, on the same workload.
 
+Dask runs twice: as ``lct-opt sweep`` starts it (the workers' malloc thresholds fixed by
+``lct_opt.allocator``) and as ``--keep-allocator`` leaves it (``dask-env``: the nanny's
+``MALLOC_TRIM_THRESHOLD_`` in force), which shows why the first exists.
+
 The workload is one sweep spec (written to a temporary folder): the four controllers on a
 wind grid of the 20 s v15-a6 settings, every cell computed afresh (a new output folder per
 repeat, so nothing comes from the cache). Each executor is started, warmed up by one untimed
@@ -57,6 +61,9 @@ TARGET_EFFICIENCY = 0.80
 NOOP_TASKS = 200
 """No-op tasks per overhead measurement."""
 
+PARALLEL = ("local", "dask", "dask-env")
+"""The parallel executors timed; ``dask-env`` is Dask with ``--keep-allocator``."""
+
 
 def _spec(folder: Path, n_speeds: int, n_gusts: int, seeds: int) -> SweepSpec:
     text = f"""
@@ -107,7 +114,8 @@ def _batch_overhead(ex: Executor, task: BatchTask, repeats: int) -> float:
 
 
 def _sweep_once(ex: Executor, spec: SweepSpec, out: Path, kind: str, workers: int) -> dict:
-    res = run_sweep(spec, out, SweepOptions(ExecutorOptions(kind, workers=workers)), executor=ex)
+    opts = ExecutorOptions(ex.kind, workers=workers)  # recorded in the stats; ex runs the work
+    res = run_sweep(spec, out, SweepOptions(opts), executor=ex)
     s = res.stats
     return {"wall_s": s.wall_s, "runs": s.runs_computed, "tasks": s.batches, "cpu_s": s.cpu_s}
 
@@ -131,6 +139,9 @@ def main() -> None:
         makers = {"serial": (lambda: Executor(), 1), "local": (lambda: LocalExecutor(workers),
                                                              workers)}
         makers["dask"] = (lambda: DaskExecutor(workers), workers)
+        # The same cluster with the workers' malloc left as Dask's nanny sets it
+        # (MALLOC_TRIM_THRESHOLD_), to show what lct_opt.allocator is for.
+        makers["dask-env"] = (lambda: DaskExecutor(workers, tune_allocator=False), workers)
         # One executor alive at a time: idle Dask workers (heartbeats, event loops) and an idle
         # pool would otherwise share the two cores with the one being timed.
         for kind, (make, n) in makers.items():
@@ -159,7 +170,7 @@ def main() -> None:
                 ex.close()
     out["load_average_1min"] = [load0[0], os.getloadavg()[0]]
     base = out["serial"]["runs_per_s"]
-    for k in ("local", "dask"):
+    for k in PARALLEL:
         if "runs_per_s" in out.get(k, {}):
             out[k]["efficiency"] = out[k]["runs_per_s"] / (workers * base)
     run_ms = 1e3 / base
@@ -181,21 +192,21 @@ def main() -> None:
         f"{out['load_average_1min'][0]:.1f} before, {out['load_average_1min'][1]:.1f} after"
     )
     print(
-        f"{'executor':8s} {'wall s':>8s} {'runs/s':>8s} {'runs/s/core':>12s} {'eff.':>6s} "
+        f"{'executor':9s} {'wall s':>8s} {'runs/s':>8s} {'runs/s/core':>12s} {'eff.':>6s} "
         f"{'tasks':>6s} {'CPU share':>9s} {'no-op task':>11s} {'round trip':>11s} "
         f"{'per batch':>10s}"
     )
-    for k in ("serial", "local", "dask"):
+    for k in ("serial", *PARALLEL):
         r = out.get(k, {})
         if "skipped" in r:
-            print(f"{k:8s} skipped: {r['skipped']}")
+            print(f"{k:9s} skipped: {r['skipped']}")
             continue
         eff = f"{100 * r['efficiency']:.0f} %" if "efficiency" in r else "—"
         noop = f"{1e3 * r['per_task_s']:.2f} ms" if "per_task_s" in r else "—"
         rt = f"{1e3 * r['round_trip_s']:.2f} ms" if "round_trip_s" in r else "—"
         pb = f"{1e3 * r['per_batch_overhead_s']:.1f} ms" if "per_batch_overhead_s" in r else "—"
         print(
-            f"{k:8s} {r['wall_s']:8.2f} {r['runs_per_s']:8.1f} {r['runs_per_s_per_core']:12.1f} "
+            f"{k:9s} {r['wall_s']:8.2f} {r['runs_per_s']:8.1f} {r['runs_per_s_per_core']:12.1f} "
             f"{eff:>6s} {r['tasks']:6d} {100 * r['cpu_share']:8.0f}% {noop:>11s} {rt:>11s} "
             f"{pb:>10s}"
         )
@@ -208,7 +219,7 @@ def main() -> None:
         + "; long enough that the overhead is negligible, short enough that a 1000-cell sweep "
         "still makes ~100 tasks to balance over the workers and to checkpoint at."
     )
-    for k in ("local", "dask"):
+    for k in PARALLEL:
         e = out.get(k, {}).get("efficiency")
         if e is not None:
             verdict = "meets" if e >= TARGET_EFFICIENCY else "misses"

@@ -37,7 +37,12 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         print("lct-opt: error: --workers and --batch-runs must be >= 0", file=sys.stderr)
         return 2
     options = SweepOptions(
-        ExecutorOptions(kind=kind, workers=args.workers, cluster=args.cluster),
+        ExecutorOptions(
+            kind=kind,
+            workers=args.workers,
+            cluster=args.cluster,
+            tune_allocator=not args.keep_allocator,
+        ),
         **({"batch_runs": args.batch_runs} if args.batch_runs else {}),
     )
     total = spec.n_grid_cells + spec.n_param_cells
@@ -129,6 +134,12 @@ def add_sweep_commands(subparsers: argparse._SubParsersAction) -> None:
         type=int,
         default=0,
         help="closed-loop runs per task (default lct_opt.sweep.BATCH_RUNS)",
+    )
+    p.add_argument(
+        "--keep-allocator",
+        action="store_true",
+        help="leave the workers' malloc settings as their environment set them (slower under "
+        "Dask, whose nanny sets MALLOC_TRIM_THRESHOLD_; see lct_opt.allocator)",
     )
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_sweep)

@@ -13,6 +13,7 @@ from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from typing import Any
 
+from . import allocator
 from .errors import LctOptError
 
 EXECUTORS = ("serial", "local", "dask")
@@ -35,11 +36,15 @@ class ExecutorOptions:
     cluster : str or None
         Dask scheduler address (``tcp://host:8786``); None starts a LocalCluster bound to
         loopback.
+    tune_allocator : bool
+        Fix glibc's malloc thresholds in every process that simulates (the workers, or this
+        process when serial); see :mod:`lct_opt.allocator`. Speed only, never results.
     """
 
     kind: str = "local"
     workers: int = 0
     cluster: str | None = None
+    tune_allocator: bool = True
 
     def __post_init__(self) -> None:
         if self.kind not in EXECUTORS:
@@ -53,9 +58,19 @@ class ExecutorOptions:
 
 
 class Executor:
-    """Maps a picklable function over items; results in input order."""
+    """Maps a picklable function over items in this process; results in input order.
+
+    Parameters
+    ----------
+    tune_allocator : bool
+        Apply :func:`lct_opt.allocator.configure` to this process.
+    """
 
     kind = "serial"
+
+    def __init__(self, tune_allocator: bool = True) -> None:
+        if tune_allocator:
+            allocator.configure()
 
     def map(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> list[Any]:
         return list(self.imap(fn, items))
@@ -80,11 +95,13 @@ class LocalExecutor(Executor):
 
     kind = "local"
 
-    def __init__(self, workers: int) -> None:
+    def __init__(self, workers: int, tune_allocator: bool = True) -> None:
         import multiprocessing
 
         self._pool = ProcessPoolExecutor(
-            max_workers=workers, mp_context=multiprocessing.get_context("spawn")
+            max_workers=workers,
+            mp_context=multiprocessing.get_context("spawn"),
+            initializer=allocator.configure if tune_allocator else None,
         )
 
     def imap(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> Iterator[Any]:
@@ -100,14 +117,25 @@ class DaskExecutor(Executor):
     """Dask distributed: an existing scheduler, or a LocalCluster on loopback.
 
     Tasks are retried on another worker if one dies (``retries``), so a lost worker does
-    not lose the work; results are gathered in input order.
+    not lose the work; results are gathered in input order. With ``tune_allocator`` a
+    worker plugin fixes the malloc thresholds of every worker, present and future (Dask's
+    nanny sets ``MALLOC_TRIM_THRESHOLD_``, which halves the simulation speed; see
+    :mod:`lct_opt.allocator`).
     """
 
     kind = "dask"
 
-    def __init__(self, workers: int, cluster: str | None = None, retries: int = 3) -> None:
+    def __init__(
+        self,
+        workers: int,
+        cluster: str | None = None,
+        retries: int = 3,
+        tune_allocator: bool = True,
+    ) -> None:
         try:
             from dask.distributed import Client, LocalCluster
+
+            from .dask_plugin import AllocatorPlugin
         except ImportError as exc:  # pragma: no cover - depends on the environment
             raise MissingExtraError(
                 "the dask executor needs the optional extra: pip install -e '.[dask]'"
@@ -124,6 +152,8 @@ class DaskExecutor(Executor):
             self.client = Client(self._cluster)
         else:
             self.client = Client(cluster)
+        if tune_allocator:
+            self.client.register_plugin(AllocatorPlugin(), name=AllocatorPlugin.name)
         self.retries = retries
 
     def imap(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> Iterator[Any]:
@@ -139,8 +169,9 @@ class DaskExecutor(Executor):
 
 def make_executor(options: ExecutorOptions) -> Executor:
     """The executor ``options`` asks for."""
+    tune = options.tune_allocator
     if options.kind == "serial":
-        return Executor()
+        return Executor(tune)
     if options.kind == "local":
-        return LocalExecutor(options.n_workers)
-    return DaskExecutor(options.n_workers, options.cluster)
+        return LocalExecutor(options.n_workers, tune)
+    return DaskExecutor(options.n_workers, options.cluster, tune_allocator=tune)

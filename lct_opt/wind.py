@@ -610,12 +610,29 @@ def _psd_factor(M: np.ndarray) -> np.ndarray:
     return V * np.sqrt(np.clip(w, 0.0, None))
 
 
-def _lincomb(coef: np.ndarray, parts: Sequence[np.ndarray] | np.ndarray) -> np.ndarray:
+def _lincomb(
+    coef: np.ndarray,
+    parts: Sequence[np.ndarray] | np.ndarray,
+    out: np.ndarray | None = None,
+    tmp: np.ndarray | None = None,
+) -> np.ndarray:
     """``sum_j coef[j] parts[j]`` in a fixed order, elementwise (bitwise independent of how
-    many runs are stacked, unlike a BLAS product)."""
-    out = coef[0] * parts[0]
+    many runs are stacked, unlike a BLAS product).
+
+    ``out`` and ``tmp`` (the parts' shape) are optional work arrays: with them the sum is
+    formed in place, so the long wind records allocate nothing per term. That matters under
+    allocators that return every large block to the system at once (Dask's workers set
+    ``MALLOC_TRIM_THRESHOLD_``, which fixes glibc's mmap threshold at 128 KiB, so each
+    temporary of a 20 000-sample record costs fresh pages). The bits are the same either way.
+    """
+    if out is None:
+        out = np.empty_like(parts[0])
+    if tmp is None:
+        tmp = np.empty_like(parts[0])
+    np.multiply(coef[0], parts[0], out=out)
     for j in range(1, len(parts)):
-        out = out + coef[j] * parts[j]
+        np.multiply(coef[j], parts[j], out=tmp)
+        np.add(out, tmp, out=out)
     return out
 
 
@@ -629,7 +646,8 @@ def _simulate(
     triangular, state i obeys the scalar recursion
     ``x_i[k+1] = Ad[i,i] x_i[k] + (sum_{j<i} Ad[i,j] x_j[k] + w_i[k])``, run with
     :func:`scipy.signal.lfilter` once the states j < i are known: the same recursion as
-    ``x_{k+1} = A_d x_k + w_k``, evaluated state by state.
+    ``x_{k+1} = A_d x_k + w_k``, evaluated state by state. Work arrays are allocated once
+    per call and reused for every state.
     """
     import scipy.signal  # heavy (~0.5 s); imported on first use, not with this module
 
@@ -637,17 +655,23 @@ def _simulate(
     Lp, Lq = _psd_factor(disc.P), _psd_factor(disc.Qd)
     z0 = np.empty((n, R))
     e = np.empty((n, R, n_steps - 1))  # e[j] contiguous (runs, time)
+    draw = np.empty((n_steps - 1, n))
     for r, rng in enumerate(rngs):
         z0[:, r] = rng.standard_normal(n)
-        e[:, r, :] = rng.standard_normal((n_steps - 1, n)).T
+        rng.standard_normal(out=draw)  # the same stream as standard_normal((n_steps - 1, n))
+        e[:, r, :] = draw.T
+    seq = np.empty((R, n_steps))  # [x_i[0], drive_i[0..N-2]]
+    acc = np.empty((R, n_steps - 1))
+    tmp = np.empty((R, n_steps - 1))
     states: list[np.ndarray] = []
     for i in range(n):
-        drive = _lincomb(Lq[i], e)  # (R, N-1)
+        drive = _lincomb(Lq[i], e, seq[:, 1:], tmp)  # (R, N-1)
         if i > 0:
-            drive = drive + _lincomb(disc.Ad[i, :i], [s[:, :-1] for s in states])
-        seq = np.concatenate([_lincomb(Lp[i], z0)[:, None], drive], axis=1)
+            coupled = _lincomb(disc.Ad[i, :i], [s[:, :-1] for s in states], acc, tmp)
+            np.add(drive, coupled, out=drive)
+        seq[:, 0] = _lincomb(Lp[i], z0)
         states.append(scipy.signal.lfilter([1.0], [1.0, -disc.Ad[i, i]], seq, axis=1))
-    return _lincomb(disc.C[0], states).T
+    return _lincomb(disc.C[0], states, seq, np.empty_like(seq)).T
 
 
 def gust_batch(

@@ -83,21 +83,6 @@ def serial(spec_file, tmp_path_factory) -> SweepResult:
     return run_sweep(load_sweep_spec(spec_file), out, SweepOptions(ExecutorOptions("serial")))
 
 
-@pytest.fixture(scope="module")
-def cluster():
-    """A real Dask LocalCluster: two worker processes, one thread each, on loopback."""
-    distributed = pytest.importorskip("distributed")
-    c = distributed.LocalCluster(
-        n_workers=2,
-        threads_per_worker=1,
-        processes=True,
-        host="127.0.0.1",
-        dashboard_address=None,
-    )
-    yield c
-    c.close()
-
-
 def numbers(res: SweepResult) -> list[str]:
     """Every cell's definition and scores as exact text (keys left out: they hash sources)."""
     out = []
