@@ -14,7 +14,8 @@ Targets (issue): (b)/(a) at most 4; (c) under 60 s; (d) under 10 minutes.
 
     python benchmarks/bench_tuning.py [--controller hinf+lqrdob] [--all] [--json]
 
-Medians over repeats; the machines are shared and noisy.
+Medians over repeats, the timed functions taking turns within each repeat (the machines
+are shared and noisy; the ratios are what to compare).
 """
 
 from __future__ import annotations
@@ -27,6 +28,8 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
+
 from lct_opt.experiment import wind_torque_batch
 from lct_opt.gains import load_gains
 from lct_opt.objective import TuningObjective
@@ -36,13 +39,26 @@ from lct_opt.tune_run import TuneJob, run_job
 from lct_opt.tuning_spec import ParamSpec, load_tuning_spec
 
 
-def median_time(fn, repeats: int) -> float:
-    ts = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        ts.append(time.perf_counter() - t0)
-    return statistics.median(ts)
+def interleaved_medians(fns: dict, repeats: int) -> dict[str, float]:
+    """Median wall time of each ``fn(k)``, k = 0 .. repeats - 1, s.
+
+    The functions take turns within each repeat, so a change in the machine's load during
+    the run affects all of them alike and their ratios stay meaningful.
+    """
+    ts: dict[str, list[float]] = {name: [] for name in fns}
+    for k in range(repeats):
+        for name, fn in fns.items():
+            t0 = time.perf_counter()
+            fn(k)
+            ts[name].append(time.perf_counter() - t0)
+    return {name: statistics.median(v) for name, v in ts.items()}
+
+
+def points(u0: np.ndarray, repeats: int, first: int = 1) -> list[np.ndarray]:
+    """Distinct unit-box points near ``u0``, one per repeat, as an optimiser visits them:
+    nothing computed for one point (the LQR gains) is reused for the next."""
+    step = 1e-4 * np.linspace(1.0, 2.0, u0.size)
+    return [np.clip(u0 + (first + k) * step, 0.0, 1.0) for k in range(repeats)]
 
 
 def main() -> int:
@@ -72,11 +88,19 @@ def main() -> int:
     sim.raw(inp, W)
     obj.value_and_jacobian(u0, eps)
 
-    t_sim = median_time(lambda: sim.raw(inp, W), args.repeats)
     inp_s = obj.setup.inputs(model, sc, smooth_eps=eps)
-    t_grad_core = median_time(lambda: sim.objective(inp_s, W, sc.window), args.repeats)
-    t_grad = median_time(lambda: obj.value_and_jacobian(u0, eps), args.repeats)
-    t_eval = median_time(lambda: obj.evaluate(u0), args.repeats)
+    us = points(u0, args.repeats)
+    us_eval = points(u0, args.repeats, first=args.repeats + 1)  # not visited yet
+    t = interleaved_medians(
+        {
+            "sim": lambda k: sim.raw(inp, W),
+            "grad_core": lambda k: sim.objective(inp_s, W, sc.window),
+            "grad": lambda k: obj.value_and_jacobian(us[k], eps),
+            "eval": lambda k: obj.evaluate(us_eval[k]),
+        },
+        args.repeats,
+    )
+    t_sim, t_grad_core, t_grad, t_eval = t["sim"], t["grad_core"], t["grad"], t["eval"]
 
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import casadi as ca
 import numpy as np
@@ -418,6 +419,19 @@ class LoopInputs:
             )
 
 
+@lru_cache(maxsize=64)
+def _discrete_plant(params: PlantParams, dt: float) -> tuple[np.ndarray, ...]:
+    """The 7-state plant's ZOH matrices (Ad, Bu, Bw) at step ``dt`` s; cached, read-only.
+
+    The tuner builds loop inputs for every candidate gain set on the same plant; the
+    symbolic build and the matrix exponential need not be repeated.
+    """
+    mats = build_plant(params).discretize(dt)
+    for m in mats:
+        m.flags.writeable = False
+    return mats
+
+
 def loop_inputs(
     structure: LoopStructure,
     model: ModelData,
@@ -466,8 +480,7 @@ def loop_inputs(
                 f"the structure has a {structure.n_plant}-state plant: pass its matrices as "
                 "plant_mats=DiscretePlant(...) (or use a structure with n_plant = 7)"
             )
-        plant = build_plant(true_plant or model.plant)
-        Ad, Bu, Bw = plant.discretize(dt)
+        Ad, Bu, Bw = _discrete_plant(true_plant or model.plant, dt)
         Cy = PLANT_CY.copy()
     else:
         if plant_mats.n_states != structure.n_plant:
@@ -792,6 +805,80 @@ def block_length(n_steps: int, target: int = 20, every: int = 1) -> int:
     return every
 
 
+def reverse_block_function(structure: LoopStructure, dt: float, M: int) -> ca.Function:
+    """The adjoint of one objective block, from its start state and the adjoint at its end.
+
+    ``rblock(lam, s, W[Mx1], win[Mx1], *mats, c, abar) -> (lam_start, dJ/dc, vec(dJ/dK1))``
+    where ``lam`` is dJ/d(state at the block's end), ``abar`` is dJ/d(the block's sum) and
+    ``lam_start`` is dJ/d(state at its start). The block's forward values are recomputed
+    inside from ``s`` (one block, not the horizon); derivatives with respect to the wind,
+    the window and the plant matrices are not formed.
+    """
+    oblk = objective_block_function(structure, dt, M)
+    n = structure.n_state
+    s = ca.SX.sym("s", n)
+    W = ca.SX.sym("W", M)
+    win = ca.SX.sym("win", M)
+    m = _symbols(structure)
+    mats = [m[k] for k in MAT_NAMES]
+    c = ca.SX.sym("c", len(C_NAMES))
+    lam = ca.SX.sym("lam", n)
+    abar = ca.SX.sym("abar")
+    s_end, part = oblk(s, W.T, win.T, *mats, c)
+    adj = oblk.reverse(1)(s, W.T, win.T, *mats, c, s_end, part, lam, abar)
+    n_fixed = 3  # s, W, win
+    return ca.Function(
+        "lct_rblock",
+        [lam, s, W, win, *mats, c, abar],
+        [adj[0], adj[n_fixed + len(MAT_NAMES)], ca.vec(adj[n_fixed + MAT_NAMES.index("K1")])],
+    )
+
+
+def objective_horizon_function(
+    structure: LoopStructure, dt: float, n_steps: int, block_target: int = 20
+) -> ca.Function:
+    """``lct_obj(s0, W, *mats, c, win) -> (J, dJ/dc, dJ/dK1)`` by a checkpointed adjoint.
+
+    A forward sweep over the horizon's blocks keeps only each block's start state; a
+    backward sweep (a mapaccum over the blocks in reverse order, the adjoint of the state
+    accumulated) recomputes one block at a time from its start state and pulls the adjoint
+    through it. Differentiating the horizon's mapaccum as a whole would instead recompute
+    the forward pass at every level of CasADi's nested accumulation; this costs one forward
+    sweep plus one block-wise reverse sweep (about 3 simulations in all).
+    """
+    M = block_length(n_steps, block_target, structure.sampling.every)
+    nb = n_steps // M
+    oblk = objective_block_function(structure, dt, M)
+    forward = oblk.mapaccum("lct_ofwd", nb)
+    backward = reverse_block_function(structure, dt, M).mapaccum("lct_obwd", nb)
+    s0 = ca.MX.sym("s0", structure.n_state)
+    W = ca.MX.sym("W", 1, n_steps)
+    mats = [ca.MX.sym(n, *oblk.size_in(3 + i)) for i, n in enumerate(MAT_NAMES)]
+    c = ca.MX.sym("c", len(C_NAMES))
+    win = ca.MX.sym("win", 1, n_steps)
+    S, parts = forward(s0, W, win, *mats, c)
+    total = ca.sum2(win)
+    J = ca.sum2(parts) / total
+    back = list(range(nb - 1, -1, -1))
+    starts = ca.horzcat(s0, S[:, : nb - 1])[:, back]
+    _, dc, dK1 = backward(
+        ca.MX.zeros(structure.n_state, 1),
+        starts,
+        ca.reshape(W, M, nb)[:, back],
+        ca.reshape(win, M, nb)[:, back],
+        *mats,
+        c,
+        1.0 / total,
+    )
+    return ca.Function(
+        "lct_obj",
+        [s0, W, *mats, c, win],
+        [J, ca.sum2(dc), ca.reshape(ca.sum2(dK1), 1, 3)],
+        ["s0", "W", *MAT_NAMES, "c", "win"],
+        ["J", "dJ_dc", "dJ_dK1"],
+    )
+
+
 def horizon_functions(structure: LoopStructure, dt: float, n_steps: int) -> list[ca.Function]:
     """The symbolic functions that get compiled for one loop structure and horizon.
 
@@ -801,7 +888,7 @@ def horizon_functions(structure: LoopStructure, dt: float, n_steps: int) -> list
         ``lct_sim(s0, W[1xN], *mats, c) -> (Y[ny x N], s_N)`` with the exact switch, and
         ``lct_obj(s0, W, *mats, c, win[1xN]) -> (J, dJ/dc, dJ/dK1)`` with the smoothed
         switch, where J is the window-weighted mean square of e in arcsec^2 and both
-        gradients come from one reverse sweep.
+        gradients come from one adjoint sweep (:func:`objective_horizon_function`).
     """
     M = block_length(n_steps, every=structure.sampling.every)
     blk = block_function(structure, dt, M)
@@ -810,23 +897,9 @@ def horizon_functions(structure: LoopStructure, dt: float, n_steps: int) -> list
     W = ca.MX.sym("W", 1, n_steps)
     mats = [ca.MX.sym(n, *blk.size_in(2 + i)) for i, n in enumerate(MAT_NAMES)]
     c = ca.MX.sym("c", len(C_NAMES))
-    win = ca.MX.sym("win", 1, n_steps)
     S, Y = acc(s0, W, *mats, c)
     sim = ca.Function(
         "lct_sim", [s0, W, *mats, c], [Y, S[:, -1]], ["s0", "W", *MAT_NAMES, "c"], ["Y", "s_end"]
     )
-    oblk = objective_block_function(structure, dt, M)
-    oacc = oblk.mapaccum("lct_oacc", n_steps // M)
-    _, parts = oacc(s0, W, win, *mats, c)
-    J = ca.sum2(parts) / ca.sum2(win)
-    ins = [s0, W, *mats, c, win]
-    fJ = ca.Function("lct_J", ins, [J])
-    adj = fJ.reverse(1)(*ins, J, 1.0)
-    obj = ca.Function(
-        "lct_obj",
-        ins,
-        [J, adj[2 + len(MAT_NAMES)], adj[2 + MAT_NAMES.index("K1")]],
-        ["s0", "W", *MAT_NAMES, "c", "win"],
-        ["J", "dJ_dc", "dJ_dK1"],
-    )
+    obj = objective_horizon_function(structure, dt, n_steps)
     return [sim, obj]

@@ -19,7 +19,11 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-CFLAGS = ("-O2", "-shared", "-fPIC", "-std=c99")
+CFLAGS = ("-O2", "-fno-math-errno", "-shared", "-fPIC", "-std=c99")
+"""gcc flags. ``-fno-math-errno`` lets sqrt be one instruction (correctly rounded either
+way, so no result changes); no flag that reassociates or contracts floating-point arithmetic
+is used, so the compiled code computes what the CasADi expressions say, operation by
+operation."""
 
 
 class CompilerMissingWarning(UserWarning):

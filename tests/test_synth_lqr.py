@@ -68,6 +68,35 @@ def test_lqr_are_residual_small(R: float) -> None:
     assert np.all(np.linalg.eigvals(Ag - Bg @ res.K).real < 0)
 
 
+@pytest.mark.parametrize("R", (2.0e4, 1.0e5, 1.0e8, 1.0e12))  # tuning/dob_cpc.toml's R range
+@pytest.mark.parametrize("Q", (1.0, Q_TRACK, 100.0))
+def test_lqr_dob_riccati_matches_scipy(Q: float, R: float) -> None:
+    # Reference: scipy.linalg.solve_continuous_are on the same actuator model. The LQR-DOB
+    # gains use SLICOT's SB02MD. Measured on this grid: its residual <= 3.6e-11, and the two
+    # solutions differ by <= 7.7e-9 relative, at Q = 100, R = 1e12, where SciPy's own
+    # residual is 8.2e-9 (the ARE is ill-conditioned there: round-off, not another solution).
+    from lct_opt.controllers.lqr_dob import care_residual, solve_care
+
+    Ag, Bg, Cg = actuator()
+    Qm = Q * Cg.T @ Cg
+    ref = scipy.linalg.solve_continuous_are(Ag, Bg, Qm, np.array([[R]]))
+    P = solve_care(Ag, Bg, Qm, R)
+    assert care_residual(Ag, Bg, Qm, R, P) <= 1e-9
+    assert np.linalg.norm(P - ref) / np.linalg.norm(ref) <= 1e-7
+    assert np.all(np.linalg.eigvals(Ag - Bg @ (Bg.T @ P) / R).real < 0)
+
+
+def test_lqr_dob_riccati_falls_back_to_scipy(monkeypatch) -> None:
+    # With no residual accepted, the SLICOT solution is refused and SciPy's is returned.
+    from lct_opt.controllers import lqr_dob
+
+    monkeypatch.setattr(lqr_dob, "CARE_RESIDUAL_MAX", -1.0)
+    Ag, Bg, Cg = actuator()
+    Qm = Q_TRACK * Cg.T @ Cg
+    ref = scipy.linalg.solve_continuous_are(Ag, Bg, Qm, np.array([[1e5]]))
+    assert np.array_equal(lqr_dob.solve_care(Ag, Bg, Qm, 1e5), ref)
+
+
 def test_lqr_rejects_indefinite_R() -> None:
     Ag, Bg, Cg = actuator()
     with pytest.raises(SynthesisError, match="R must be positive definite"):

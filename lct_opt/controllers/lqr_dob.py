@@ -6,6 +6,7 @@ Owns the LQR gain computation on the internal actuator model and its discrete up
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import casadi as ca
 import numpy as np
@@ -55,13 +56,61 @@ class LqrDobGains:
         return float(np.max(np.abs(np.linalg.eigvals(self.Agd - self.Bgd @ self.K1))))
 
 
+def _frozen(a: np.ndarray) -> np.ndarray:
+    a.flags.writeable = False
+    return a
+
+
+@lru_cache(maxsize=64)
 def actuator_model(plant: PlantParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Numeric A_g, B_g, C_g of the internal actuator model."""
+    """Numeric A_g, B_g, C_g of the internal actuator model (cached per plant; read-only)."""
     return tuple(
-        np.array(ca.DM(M), dtype=float) for M in actuator_matrices_symbolic(plant.as_dict())
+        _frozen(np.array(ca.DM(M), dtype=float))
+        for M in actuator_matrices_symbolic(plant.as_dict())
     )  # type: ignore[return-value]
 
 
+CARE_RESIDUAL_MAX = 1e-8
+"""Largest accepted relative residual of the ARE solution before falling back to SciPy."""
+
+
+def care_residual(A: np.ndarray, B: np.ndarray, Qm: np.ndarray, R: float, P: np.ndarray) -> float:
+    """Relative residual of ``A^T P + P A - P B R^-1 B^T P + Qm = 0`` (Frobenius norms).
+
+    ``||res|| / (2 ||A^T P|| + ||P B R^-1 B^T P|| + ||Qm||)``: near machine precision for
+    an accurate solution, whatever the scaling of Q and R.
+    """
+    T1 = A.T @ P
+    T2 = (P @ B) @ (B.T @ P) / R
+    res = T1 + T1.T - T2 + Qm
+    scale = 2 * np.linalg.norm(T1) + np.linalg.norm(T2) + np.linalg.norm(Qm)
+    return float(np.linalg.norm(res) / scale)
+
+
+def solve_care(A: np.ndarray, B: np.ndarray, Qm: np.ndarray, R: float) -> np.ndarray:
+    """Stabilising solution of the continuous ARE with a scalar input weight ``R``.
+
+    SLICOT's SB02MD (Schur method on the scaled Hamiltonian), which on this 3-state model
+    is 25 times faster than :func:`scipy.linalg.solve_continuous_are` and as accurate (worst
+    relative residual 1.2e-10 against SciPy's 3.2e-9 over Q in [1, 100], R in [1e3, 1e11]);
+    SciPy's solver takes over if the solution does not stabilise or its residual exceeds
+    :data:`CARE_RESIDUAL_MAX`.
+    """
+    import slycot
+
+    n = A.shape[0]
+    try:
+        P = slycot.sb02md(n, A.copy(), (B @ B.T) / R, Qm.copy(), "C", scal="G")[0]
+        P = 0.5 * (P + P.T)
+        stabilising = np.all(np.linalg.eigvals(A - B @ (B.T @ P) / R).real < 0)
+        if stabilising and care_residual(A, B, Qm, R, P) <= CARE_RESIDUAL_MAX:
+            return P
+    except (ValueError, ArithmeticError, slycot.exceptions.SlycotError):
+        pass
+    return scipy.linalg.solve_continuous_are(A, B, Qm, np.array([[R]]))
+
+
+@lru_cache(maxsize=256)
 def lqr_dob_gains(
     plant: PlantParams, Q: float, R: float, dt: float, feedforward_gain: str = "dc"
 ) -> LqrDobGains:
@@ -79,9 +128,12 @@ def lqr_dob_gains(
         Controller step, s.
     feedforward_gain : {"dc", "costate"}
         See :class:`lct_opt.gains.GainSet`.
+
+    Results are cached (the tuner asks for the same gains for the exact evaluation, the
+    gradient and the loop inputs); their arrays are read-only.
     """
     A_g, B_g, C_g = actuator_model(plant)
-    P = scipy.linalg.solve_continuous_are(A_g, B_g, Q * C_g.T @ C_g, np.array([[R]]))
+    P = solve_care(A_g, B_g, Q * C_g.T @ C_g, R)
     K1 = (B_g.T @ P) / R
     Acl = A_g - B_g @ K1
     G_cl0 = float(-(C_g @ np.linalg.solve(Acl, B_g))[0, 0])
@@ -90,6 +142,8 @@ def lqr_dob_gains(
     else:
         K_r = float(-(B_g.T @ np.linalg.solve(Acl.T, C_g.T))[0, 0] * Q / R)
     Agd, Bgd = zoh(A_g, B_g, dt)
+    arrays = [_frozen(a) for a in (K1, P, Agd, Bgd)]
+    K1, P, Agd, Bgd = arrays
     return LqrDobGains(K1, K_r, P, A_g, B_g, C_g, Agd, Bgd, G_cl0 * K_r, dt)
 
 
