@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Regenerate everything under results/ (and the calibration overlay) from the shipped
-# inputs, in dependency order. About 25 minutes on a free 2-core machine.
+# inputs, in dependency order. About 7 minutes on a free 2-core machine.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 lct-opt model --json > results/model.json
