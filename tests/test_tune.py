@@ -78,17 +78,9 @@ def _objective(spec, model, seeds=None):
     return TuningObjective(spec, [load_scenario("v15-a6")], model, load_gains(), seeds=seeds)
 
 
-def test_gradient_matches_central_differences(spec, model):
-    """All seven tuned parameters (L2, lam, R, k_b, k_f, delta_h, Q) at once, smoothed switch.
-
-    Reference: Richardson-extrapolated central differences of the same smoothed objective
-    (steps 1e-3 and 5e-4 in the unit box, truncation error O(h^4)); smaller steps drown in
-    the simulation's roundoff (about 1e-11 arcsec on the objective). The default gains sit
-    away from the switch's discontinuities.
-    """
-    obj = _objective(spec, model)
+def _check_gradient_against_central_differences(obj, eps: float) -> None:
+    """Every tuned parameter's exact derivative against Richardson central differences."""
     u0 = obj.start()
-    eps = spec.optimizer.smooth_eps
     F, J = obj.value_and_jacobian(u0, eps)
     assert np.isfinite(F).all()
 
@@ -100,9 +92,34 @@ def test_gradient_matches_central_differences(spec, model):
             2 * h
         )
 
-    for j, name in enumerate(spec.names):
+    for j, name in enumerate(obj.spec.names):
         fd = (4 * central(j, 5e-4) - central(j, 1e-3)) / 3
         assert abs(J[0, j] - fd) <= 1e-4 * abs(fd), (name, J[0, j], fd)
+
+
+def test_gradient_matches_central_differences(spec, model):
+    """All seven tuned parameters (L2, lam, R, k_b, k_f, delta_h, Q) at once, smoothed switch.
+
+    Reference: Richardson-extrapolated central differences of the same smoothed objective
+    (steps 1e-3 and 5e-4 in the unit box, truncation error O(h^4)); smaller steps drown in
+    the simulation's roundoff (about 1e-11 arcsec on the objective). The default gains sit
+    away from the switch's discontinuities.
+    """
+    _check_gradient_against_central_differences(_objective(spec, model), spec.optimizer.smooth_eps)
+
+
+def test_gradient_of_a_sampled_data_loop_matches_central_differences(spec, model, tmp_path):
+    """The same check with the controller at 500 Hz and one period of measurement delay.
+
+    The adjoint sweep then crosses blocks in which the controller updates every second plant
+    step and a delay line carries the measurements; the reference is as above.
+    """
+    p = tmp_path / "sampled.toml"
+    p.write_text(SPEC + "\n[sampling]\nrate_hz = 500.0\ndelay = 1\n")
+    sampled = load_tuning_spec(p)
+    obj = _objective(sampled, model)
+    assert obj.setup.structure.sampling.every == 2 and obj.setup.structure.sampling.delay == 1
+    _check_gradient_against_central_differences(obj, sampled.optimizer.smooth_eps)
 
 
 def test_tuning_improves_heldout_rms(spec, model):
