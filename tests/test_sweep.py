@@ -404,8 +404,18 @@ def test_cli_handlers_resume_and_rerender(serial, spec_file, capsys):
     ap = argparse.ArgumentParser()
     add_sweep_commands(ap.add_subparsers(dest="command", required=True))
     args = ap.parse_args(
-        ["sweep", str(spec_file), "--out", str(serial.out), "--executor", "serial", "--json"]
+        [
+            "sweep",
+            str(spec_file),
+            "--out",
+            str(serial.out),
+            "--executor",
+            "serial",
+            "--json",
+            "--keep-allocator",
+        ]
     )
+    assert args.keep_allocator
     assert args.func(args) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["cells_cached"] == N_CELLS and out["cells_computed"] == 0
