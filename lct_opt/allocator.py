@@ -7,8 +7,9 @@ threshold rises after the first such block is freed, so later runs reuse heap me
 is already mapped. Setting ``MALLOC_TRIM_THRESHOLD_`` in the environment switches that
 adaptation off and leaves the threshold at 128 KiB. Dask's nanny does exactly that for
 every worker (``distributed.nanny.pre-spawn-environ``, 64 KiB), and then each run pays
-page faults on every array: the same batch took 2.3 times as long in a Dask worker as in a
-plain process (``benchmarks/bench_sweep.py`` reports the parallel efficiency).
+page faults on every array (256 per MiB; ``tests/test_allocator.py`` counts them): a sweep
+on two Dask workers reached 54-67 % parallel efficiency instead of 94 %
+(``benchmarks/bench_sweep.py``, rows ``dask-env`` and ``dask``).
 
 :func:`configure` fixes both thresholds explicitly, so a worker behaves the same whatever
 its environment says. Only speed changes: the arithmetic, and so every result, is the

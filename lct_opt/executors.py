@@ -119,8 +119,8 @@ class DaskExecutor(Executor):
     Tasks are retried on another worker if one dies (``retries``), so a lost worker does
     not lose the work; results are gathered in input order. With ``tune_allocator`` a
     worker plugin fixes the malloc thresholds of every worker, present and future (Dask's
-    nanny sets ``MALLOC_TRIM_THRESHOLD_``, which halves the simulation speed; see
-    :mod:`lct_opt.allocator`).
+    nanny sets ``MALLOC_TRIM_THRESHOLD_``, which costs a third or more of the simulation
+    speed; see :mod:`lct_opt.allocator`).
     """
 
     kind = "dask"

@@ -18,9 +18,9 @@ import math
 import warnings
 
 import control
-import mpmath
 import numpy as np
 import pytest
+from reference_mp import return_difference_mp
 
 from lct_opt.closed_loop import CONTROLLER_NAMES
 from lct_opt.experiment import setup_controller
@@ -65,30 +65,6 @@ def _control_loop(loop) -> control.StateSpace:
     return -(K * P)
 
 
-def _response_mp(A, B, C, D, z: complex) -> mpmath.matrix:
-    """``C (zI - A)^-1 B + D`` in mpmath's working precision, from float matrices."""
-    n = A.shape[0]
-    out = mpmath.matrix(D.tolist())
-    if n == 0:
-        return out
-    M = mpmath.mpc(z) * mpmath.eye(n) - mpmath.matrix(A.tolist())
-    X = mpmath.matrix(n, B.shape[1])
-    for k in range(B.shape[1]):
-        col = mpmath.lu_solve(M, mpmath.matrix(B[:, k].tolist()))
-        for i in range(n):
-            X[i, k] = col[i]
-    return mpmath.matrix(C.tolist()) * X + out
-
-
-def _return_difference_mp(loop, omega: float) -> float:
-    """|1 + L(e^{j omega DT})| with L = -K P, evaluated with 50 significant digits."""
-    with mpmath.workdps(50):
-        z = mpmath.exp(1j * mpmath.mpf(omega) * mpmath.mpf(DT))
-        P = _response_mp(loop.Ad, loop.Bu, loop.Cy, np.zeros((3, 1)), z)
-        K = _response_mp(loop.Ac, loop.Bc, loop.Cc, loop.Dc, z)
-        return float(abs(1 - (K * P)[0, 0]))
-
-
 @pytest.mark.parametrize("name", CONTROLLER_NAMES)
 def test_margins_match_python_control(model, analyses, name):
     an = analyses[name]
@@ -106,14 +82,15 @@ def test_margins_match_python_control(model, analyses, name):
     np.testing.assert_allclose(np.array(m.phase_crossovers)[inside], wpc, rtol=1e-5)
     np.testing.assert_allclose(np.array(m.gain_margins)[inside], gm, rtol=1e-4)
     # modulus margin, min |1 + L|, refined between grid points. Reference: |1 + L| at the
-    # reported frequency in 50-digit arithmetic (mpmath) from the same matrices, and larger
-    # at +-0.1 % of that frequency. python-control is no reference here: its own response of
-    # the H-inf+LQR-DOB loop near 82 rad/s is off by 1.1e-5 relative (poles near z = 1;
-    # checked against the same 50-digit evaluation), and stability_margins inherits that.
+    # reported frequency in 50-digit arithmetic (tests/reference_mp.py) from the same
+    # matrices, and larger at +-0.1 % of that frequency. python-control is no reference here:
+    # its own response of the H-inf+LQR-DOB loop there is off by 1.1e-5 relative (poles near
+    # z = 1; `python tests/reference_mp.py` prints both errors), and stability_margins
+    # inherits that.
     w_ms = m.modulus_frequency
-    assert m.modulus_margin == pytest.approx(_return_difference_mp(loop, w_ms), rel=1e-9)
+    assert m.modulus_margin == pytest.approx(return_difference_mp(loop, w_ms, DT), rel=1e-9)
     for f in (0.999, 1.001):
-        assert _return_difference_mp(loop, f * w_ms) > m.modulus_margin
+        assert return_difference_mp(loop, f * w_ms, DT) > m.modulus_margin
     assert m.modulus_margin <= float(np.min(np.abs(1 + an.L))) + 1e-15
 
 

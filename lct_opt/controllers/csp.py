@@ -10,8 +10,8 @@ def sigmoid(x):
 
     Its slope at 0 is 1/4, the logistic function's, so a width epsilon means the same near
     the threshold; its tails fall as 1/x^2 (1 % at x = 10) rather than exponentially. It
-    costs one square root and one division where the logistic costs a ``tanh``, which in
-    the gradient's forward and reverse sweeps is about a tenth of the time. Finite for
+    costs one square root and one division where the logistic costs a ``tanh`` (a library
+    call), once per step in each of the gradient's forward and reverse sweeps. Finite for
     |x| < 1e150.
     """
     h = 0.5 * x

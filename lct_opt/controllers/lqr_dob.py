@@ -90,9 +90,10 @@ def care_residual(A: np.ndarray, B: np.ndarray, Qm: np.ndarray, R: float, P: np.
 def solve_care(A: np.ndarray, B: np.ndarray, Qm: np.ndarray, R: float) -> np.ndarray:
     """Stabilising solution of the continuous ARE with a scalar input weight ``R``.
 
-    SLICOT's SB02MD (Schur method on the scaled Hamiltonian), which on this 3-state model
-    is 25 times faster than :func:`scipy.linalg.solve_continuous_are` and as accurate (worst
-    relative residual 1.2e-10 against SciPy's 3.2e-9 over Q in [1, 100], R in [1e3, 1e11]);
+    SLICOT's SB02MD (Schur method on the scaled Hamiltonian). On this 3-state model it is,
+    with the checks below, 5 times faster than :func:`scipy.linalg.solve_continuous_are` and
+    at least as accurate (``python benchmarks/bench_riccati.py``: worst relative residual
+    1.2e-10 against SciPy's 3.2e-9 over Q in [1, 100], R in [1e3, 1e11]);
     SciPy's solver takes over if the solution does not stabilise or its residual exceeds
     :data:`CARE_RESIDUAL_MAX`.
     """
