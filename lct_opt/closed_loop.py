@@ -805,8 +805,10 @@ def block_length(n_steps: int, target: int = 20, every: int = 1) -> int:
     return every
 
 
-def reverse_block_function(structure: LoopStructure, dt: float, M: int) -> ca.Function:
+def reverse_block_function(structure: LoopStructure, oblk: ca.Function) -> ca.Function:
     """The adjoint of one objective block, from its start state and the adjoint at its end.
+
+    ``oblk`` is the block (:func:`objective_block_function`) of M steps.
 
     ``rblock(lam, s, W[Mx1], win[Mx1], *mats, c, abar) -> (lam_start, dJ/dc, vec(dJ/dK1))``
     where ``lam`` is dJ/d(state at the block's end), ``abar`` is dJ/d(the block's sum) and
@@ -814,7 +816,7 @@ def reverse_block_function(structure: LoopStructure, dt: float, M: int) -> ca.Fu
     inside from ``s`` (one block, not the horizon); derivatives with respect to the wind,
     the window and the plant matrices are not formed.
     """
-    oblk = objective_block_function(structure, dt, M)
+    M = oblk.size2_in(1)
     n = structure.n_state
     s = ca.SX.sym("s", n)
     W = ca.SX.sym("W", M)
@@ -834,9 +836,7 @@ def reverse_block_function(structure: LoopStructure, dt: float, M: int) -> ca.Fu
     )
 
 
-def objective_horizon_function(
-    structure: LoopStructure, dt: float, n_steps: int, block_target: int = 20
-) -> ca.Function:
+def objective_horizon_function(structure: LoopStructure, dt: float, n_steps: int) -> ca.Function:
     """``lct_obj(s0, W, *mats, c, win) -> (J, dJ/dc, dJ/dK1)`` by a checkpointed adjoint.
 
     A forward sweep over the horizon's blocks keeps only each block's start state; a
@@ -846,11 +846,11 @@ def objective_horizon_function(
     the forward pass at every level of CasADi's nested accumulation; this costs one forward
     sweep plus one block-wise reverse sweep (about 3 simulations in all).
     """
-    M = block_length(n_steps, block_target, structure.sampling.every)
+    M = block_length(n_steps, every=structure.sampling.every)
     nb = n_steps // M
     oblk = objective_block_function(structure, dt, M)
     forward = oblk.mapaccum("lct_ofwd", nb)
-    backward = reverse_block_function(structure, dt, M).mapaccum("lct_obwd", nb)
+    backward = reverse_block_function(structure, oblk).mapaccum("lct_obwd", nb)
     s0 = ca.MX.sym("s0", structure.n_state)
     W = ca.MX.sym("W", 1, n_steps)
     mats = [ca.MX.sym(n, *oblk.size_in(3 + i)) for i, n in enumerate(MAT_NAMES)]

@@ -93,7 +93,7 @@ def solve_care(A: np.ndarray, B: np.ndarray, Qm: np.ndarray, R: float) -> np.nda
     SLICOT's SB02MD (Schur method on the scaled Hamiltonian). On this 3-state model it is,
     with the checks below, 5 times faster than :func:`scipy.linalg.solve_continuous_are` and
     at least as accurate (``python benchmarks/bench_riccati.py``: worst relative residual
-    1.2e-10 against SciPy's 3.2e-9 over Q in [1, 100], R in [1e3, 1e11]);
+    1.2e-10 against SciPy's 3.2e-9 over Q in {1, 15, 100}, R in [1e3, 1e11]);
     SciPy's solver takes over if the solution does not stabilise or its residual exceeds
     :data:`CARE_RESIDUAL_MAX`.
     """
@@ -143,8 +143,7 @@ def lqr_dob_gains(
     else:
         K_r = float(-(B_g.T @ np.linalg.solve(Acl.T, C_g.T))[0, 0] * Q / R)
     Agd, Bgd = zoh(A_g, B_g, dt)
-    arrays = [_frozen(a) for a in (K1, P, Agd, Bgd)]
-    K1, P, Agd, Bgd = arrays
+    K1, P, Agd, Bgd = (_frozen(a) for a in (K1, P, Agd, Bgd))
     return LqrDobGains(K1, K_r, P, A_g, B_g, C_g, Agd, Bgd, G_cl0 * K_r, dt)
 
 
