@@ -15,12 +15,12 @@ from pathlib import Path
 import numpy as np
 import scipy.optimize
 
-from .atomic import atomic_write_text
-from .experiment import setup_controller, simulate
-from .gains import GainSet
-from .params import DEFAULT_CALIBRATION_FILE, ModelData
-from .scenario import load_scenario
-from .simulate import SimOptions
+from lct_opt.atomic import atomic_write_text
+from lct_opt.experiment import setup_controller, simulate
+from lct_opt.gains import GainSet
+from lct_opt.params import DEFAULT_CALIBRATION_FILE, ModelData
+from lct_opt.scenario import load_scenario
+from lct_opt.simulate import SimOptions
 
 PAPER_TARGETS = {"v15-a6": 1.9860, "v20-a10": 7.8560}
 """Published mathematical-model RMS of H-inf+LQR-DOB, arcsec (seed §4.2 B, Table 5)."""
@@ -218,8 +218,8 @@ def calibrate(
 def _tune_targets(
     model: ModelData, k_T: float, L_u: float, start: dict[str, GainSet], spec, hinf
 ) -> dict[str, GainSet]:
-    from .objective import TuningObjective
-    from .tune import tune
+    from lct_opt.objective import TuningObjective
+    from lct_opt.tune import tune
 
     wind = dataclasses.replace(model.wind, k_T_override=k_T, L_u=L_u)
     m = model.replace(wind=wind)

@@ -7,7 +7,7 @@ import json
 import sys
 from collections.abc import Callable, Sequence
 
-from .errors import LctOptError
+from lct_opt.errors import LctOptError
 
 Handler = Callable[[argparse.Namespace], int]
 
@@ -17,8 +17,8 @@ def _emit(obj: dict | list, as_json: bool, text: str) -> None:
 
 
 def cmd_model(args: argparse.Namespace) -> int:
-    from .model_report import format_model_report, model_report
-    from .params import load_model
+    from lct_opt.model_report import format_model_report, model_report
+    from lct_opt.params import load_model
 
     rep = model_report(load_model(args.model))
     _emit(rep, args.json, format_model_report(rep))
@@ -26,12 +26,12 @@ def cmd_model(args: argparse.Namespace) -> int:
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
-    from .experiment import setup_controller, simulate
-    from .gains import load_gains
-    from .gainset import load_gainset
-    from .params import load_model
-    from .plots import plot_error_trace
-    from .scenario import list_scenarios, load_scenario
+    from lct_opt.experiment import setup_controller, simulate
+    from lct_opt.gains import load_gains
+    from lct_opt.gainset import load_gainset
+    from lct_opt.params import load_model
+    from lct_opt.plots import plot_error_trace
+    from lct_opt.scenario import list_scenarios, load_scenario
 
     model = load_model(args.model)
     controller, hinf, seeds = args.controller, args.hinf, None
@@ -96,11 +96,11 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 def cmd_tune(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from .gains import load_gains
-    from .params import load_model
-    from .scenario import list_scenarios, load_scenario
-    from .tune_run import TuneJob, run_tune_jobs
-    from .tuning_spec import load_tuning_spec
+    from lct_opt.gains import load_gains
+    from lct_opt.params import load_model
+    from lct_opt.scenario import list_scenarios, load_scenario
+    from lct_opt.tune_run import TuneJob, run_tune_jobs
+    from lct_opt.tuning_spec import load_tuning_spec
 
     model = load_model(args.model)
     spec = load_tuning_spec(args.spec)
@@ -137,17 +137,11 @@ def cmd_tune(args: argparse.Namespace) -> int:
 def cmd_compare(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from .compare import hinf_context, judge_claims, run_comparison, tuned_gains
-    from .compare_report import (
-        claims_text,
-        error_trace_figures,
-        step_response_figure,
-        table_markdown,
-        write_comparison,
-    )
-    from .gains import load_gains
-    from .params import load_model
-    from .progress import progress_bar
+    from lct_opt.compare import hinf_context, judge_claims, run_comparison, tuned_gains
+    from lct_opt.compare_report import claims_text, error_trace_figures, step_response_figure, table_markdown, write_comparison
+    from lct_opt.gains import load_gains
+    from lct_opt.params import load_model
+    from lct_opt.progress import progress_bar
 
     model = load_model(args.model)
     base = load_gains(args.gains)
@@ -184,10 +178,10 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
 
 def cmd_calibrate(args: argparse.Namespace) -> int:
-    from .calibrate import calibrate, write_calibration
-    from .gains import load_gains
-    from .params import load_model
-    from .tuning_spec import load_tuning_spec
+    from lct_opt.calibrate import calibrate, write_calibration
+    from lct_opt.gains import load_gains
+    from lct_opt.params import load_model
+    from lct_opt.tuning_spec import load_tuning_spec
 
     model = load_model(args.model, calibration=False)
     spec = load_tuning_spec(args.spec) if args.tune else None
@@ -230,8 +224,8 @@ def cmd_synth(args: argparse.Namespace) -> int:
     import dataclasses
     from pathlib import Path
 
-    from .synth import SynthesisOptions, plot_weights, reduce, synthesize
-    from .synth.weights import load_weights
+    from lct_opt.synth import SynthesisOptions, plot_weights, reduce, synthesize
+    from lct_opt.synth.weights import load_weights
 
     opts = SynthesisOptions()
     if args.time_limit is not None:
@@ -303,12 +297,12 @@ def cmd_synth(args: argparse.Namespace) -> int:
 def cmd_export_c(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from .experiment import setup_controller
-    from .export_c import ExportError, build_and_replay, export_c, relative_error
-    from .gains import load_gains
-    from .gainset import load_gainset
-    from .params import load_model
-    from .scenario import load_scenario
+    from lct_opt.experiment import setup_controller
+    from lct_opt.export_c import ExportError, build_and_replay, export_c, relative_error
+    from lct_opt.gains import load_gains
+    from lct_opt.gainset import load_gainset
+    from lct_opt.params import load_model
+    from lct_opt.scenario import load_scenario
 
     model = load_model(args.model)
     if args.gains and args.gains.endswith(".json"):
@@ -373,8 +367,8 @@ def cmd_export_c(args: argparse.Namespace) -> int:
 def cmd_embedded(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from .embedded import embedded_grid, write_embedded
-    from .params import load_model
+    from lct_opt.embedded import embedded_grid, write_embedded
+    from lct_opt.params import load_model
 
     model = load_model(args.model)
     seeds = list(range(args.seeds))
@@ -397,7 +391,7 @@ def _add_sampling(p: argparse.ArgumentParser) -> None:
 
 
 def _sampling(args: argparse.Namespace, dt: float, default=None):
-    from .closed_loop import Sampling
+    from lct_opt.closed_loop import Sampling
 
     if (
         args.rate is None
@@ -555,8 +549,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--rounds", type=int, default=2, help="tune/fit rounds with --tune")
     p.set_defaults(func=cmd_calibrate)
 
-    from .cli_analysis import add_analysis_commands
-    from .cli_sweep import add_sweep_commands
+    from lct_opt.cli_analysis import add_analysis_commands
+    from lct_opt.cli_sweep import add_sweep_commands
 
     add_analysis_commands(sub)
     add_sweep_commands(sub)

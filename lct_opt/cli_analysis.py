@@ -16,8 +16,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from .closed_loop import CONTROLLER_NAMES
-from .executors import EXECUTORS, ExecutorOptions
+from lct_opt.closed_loop import CONTROLLER_NAMES
+from lct_opt.executors import EXECUTORS, ExecutorOptions
 
 __all__ = [
     "GainSource",
@@ -92,9 +92,9 @@ def load_gain_sources(
     -------
     list of GainSource
     """
-    from .experiment import setup_controller
-    from .gains import load_gains
-    from .gainset import load_gainset
+    from lct_opt.experiment import setup_controller
+    from lct_opt.gains import load_gains
+    from lct_opt.gainset import load_gainset
 
     if gains is not None and str(gains).endswith(".json"):
         gs = load_gainset(gains, model, force=force)
@@ -110,7 +110,7 @@ def load_gain_sources(
 
 
 def _scenarios(ref: str | None) -> list:
-    from .scenario import list_scenarios, load_scenario
+    from lct_opt.scenario import list_scenarios, load_scenario
 
     name = ref or "v15-a6"
     return [load_scenario(n) for n in (list_scenarios() if name == "all" else [name])]
@@ -125,8 +125,8 @@ def _executor(args: argparse.Namespace) -> ExecutorOptions:
 
 def cmd_analyze_rms(args: argparse.Namespace) -> int:
     """``lct-opt analyze rms``: exact stationary RMS split into bias and fluctuation."""
-    from .params import load_model
-    from .stationary import stationary_rms
+    from lct_opt.params import load_model
+    from lct_opt.stationary import stationary_rms
 
     model = load_model(args.model)
     sources = load_gain_sources(model, args.gains, args.controller, args.hinf, args.force)
@@ -154,8 +154,8 @@ def cmd_analyze_rms(args: argparse.Namespace) -> int:
 
 def cmd_analyze_freq(args: argparse.Namespace) -> int:
     """``lct-opt analyze freq``: margins, S/T, T_d -> e and DOB bandwidth (plots with --out)."""
-    from .frequency import analyze_controller, write_frequency_report
-    from .params import load_model
+    from lct_opt.frequency import analyze_controller, write_frequency_report
+    from lct_opt.params import load_model
 
     model = load_model(args.model)
     sources = load_gain_sources(model, args.gains, args.controller, args.hinf, args.force)
@@ -206,10 +206,10 @@ def _robust_text(results) -> list[str]:
 
 def cmd_robust(args: argparse.Namespace) -> int:
     """``lct-opt robust``: plant Monte Carlo of one or more gain sets."""
-    from .params import load_model
-    from .progress import progress_bar
-    from .robust import run_robust, write_robust_report
-    from .robust_spec import load_robust_spec
+    from lct_opt.params import load_model
+    from lct_opt.progress import progress_bar
+    from lct_opt.robust import run_robust, write_robust_report
+    from lct_opt.robust_spec import load_robust_spec
 
     model = load_model(args.model)
     spec = load_robust_spec(args.spec)
@@ -248,7 +248,7 @@ def cmd_robust(args: argparse.Namespace) -> int:
 
 def cmd_analyze_report(args: argparse.Namespace) -> int:
     """``lct-opt analyze report``: write the analysis results under a directory."""
-    from .params import load_model
+    from lct_opt.params import load_model
 
     model = load_model(args.model)
     files = write_analysis_results(
@@ -317,12 +317,12 @@ def write_analysis_results(
     -------
     list of Path
     """
-    from .atomic import atomic_write_json, atomic_write_text
-    from .frequency import analyze_controller, write_frequency_report
-    from .robust import run_robust, write_robust_report
-    from .robust_spec import load_robust_spec
-    from .scenario import list_scenarios, load_scenario
-    from .stationary import compare_grid, comparison_tables
+    from lct_opt.atomic import atomic_write_json, atomic_write_text
+    from lct_opt.frequency import analyze_controller, write_frequency_report
+    from lct_opt.robust import run_robust, write_robust_report
+    from lct_opt.robust_spec import load_robust_spec
+    from lct_opt.scenario import list_scenarios, load_scenario
+    from lct_opt.stationary import compare_grid, comparison_tables
 
     out = Path(out_dir)
     opts = executor or ExecutorOptions(kind="serial")

@@ -13,7 +13,7 @@ import json
 import sys
 from pathlib import Path
 
-from .executors import EXECUTORS
+from lct_opt.executors import EXECUTORS
 
 DEFAULT_OUT_ROOT = Path("results") / "sweeps"
 """``--out`` defaults to ``results/sweeps/<spec name>`` under the working directory."""
@@ -21,11 +21,11 @@ DEFAULT_OUT_ROOT = Path("results") / "sweeps"
 
 def cmd_sweep(args: argparse.Namespace) -> int:
     """Run a sweep spec, then write its report; 130 when interrupted (cells stay cached)."""
-    from .executors import ExecutorOptions
-    from .progress import progress_bar
-    from .sweep import SweepOptions, SweepProgress, run_sweep
-    from .sweep_report import write_report
-    from .sweep_spec import load_sweep_spec
+    from lct_opt.executors import ExecutorOptions
+    from lct_opt.progress import progress_bar
+    from lct_opt.sweep import SweepOptions, SweepProgress, run_sweep
+    from lct_opt.sweep_report import write_report
+    from lct_opt.sweep_spec import load_sweep_spec
 
     spec = load_sweep_spec(args.spec)
     out = Path(args.out) if args.out else DEFAULT_OUT_ROOT / spec.name
@@ -99,7 +99,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
 def cmd_report(args: argparse.Namespace) -> int:
     """Re-render a sweep's report from its saved results.json."""
-    from .sweep_report import write_report
+    from lct_opt.sweep_report import write_report
 
     files = write_report(args.dir)
     if getattr(args, "json", False):

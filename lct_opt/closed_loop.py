@@ -13,10 +13,10 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
-from .controllers import csp_block, dob_block, lqr_dob_block, lqr_dob_gains, p_block, ss_block
-from .gains import GainSet
-from .model import RAD2ARCSEC, RAD2DEG, build_plant, zoh
-from .params import ModelData, PlantParams
+from lct_opt.controllers import csp_block, dob_block, lqr_dob_block, lqr_dob_gains, p_block, ss_block
+from lct_opt.gains import GainSet
+from lct_opt.model import RAD2ARCSEC, RAD2DEG, build_plant, zoh
+from lct_opt.params import ModelData, PlantParams
 
 CONTROLLER_NAMES = ("p", "hinf", "p+lqrdob", "hinf+lqrdob")
 """The four controllers of the paper's Table 2."""

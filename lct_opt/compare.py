@@ -11,12 +11,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .closed_loop import CONTROLLER_NAMES
-from .experiment import ControllerSetup, setup_controller, simulate
-from .gains import GainSet
-from .params import ModelData
-from .scenario import Scenario, list_scenarios, load_scenario
-from .simulate import SimOptions
+from lct_opt.closed_loop import CONTROLLER_NAMES
+from lct_opt.experiment import ControllerSetup, setup_controller, simulate
+from lct_opt.gains import GainSet
+from lct_opt.params import ModelData
+from lct_opt.scenario import Scenario, list_scenarios, load_scenario
+from lct_opt.simulate import SimOptions
 
 REQUIREMENT = 3.0
 """Pointing requirement, arcsec RMS (seed §1)."""
@@ -201,7 +201,7 @@ def tuned_gains(dirs: list, model: ModelData, base: GainSet) -> tuple[dict, list
     """
     from pathlib import Path
 
-    from .gainset import load_gainset
+    from lct_opt.gainset import load_gainset
 
     out: dict = {}
     used = []
@@ -240,7 +240,7 @@ def hinf_context(model: ModelData, hinf=None) -> str:
     """Why the paper's H-inf loop is weaker than P here: its gains beside K_p."""
     import numpy as np
 
-    from .experiment import load_hinf
+    from lct_opt.experiment import load_hinf
 
     K = load_hinf(hinf)
 

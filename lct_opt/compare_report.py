@@ -11,13 +11,13 @@ from pathlib import Path
 
 import numpy as np
 
-from .atomic import atomic_write_json, atomic_write_text
-from .compare import REQUIREMENT, ClaimVerdict, ComparisonResult, gains_for
-from .experiment import setup_controller, simulate
-from .gains import GainSet
-from .params import ModelData
-from .plots import plt, save_figure
-from .scenario import Scenario, load_scenario
+from lct_opt.atomic import atomic_write_json, atomic_write_text
+from lct_opt.compare import REQUIREMENT, ClaimVerdict, ComparisonResult, gains_for
+from lct_opt.experiment import setup_controller, simulate
+from lct_opt.gains import GainSet
+from lct_opt.params import ModelData
+from lct_opt.plots import plt, save_figure
+from lct_opt.scenario import Scenario, load_scenario
 
 LABELS = {"p": "P", "hinf": "H-inf", "p+lqrdob": "P+LQR-DOB", "hinf+lqrdob": "H-inf+LQR-DOB"}
 COLORS = {"p": "tab:gray", "hinf": "tab:blue", "p+lqrdob": "tab:orange", "hinf+lqrdob": "tab:red"}

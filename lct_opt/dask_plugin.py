@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from distributed.diagnostics.plugin import WorkerPlugin
 
-from . import allocator
+from lct_opt import allocator
 
 
 class AllocatorPlugin(WorkerPlugin):

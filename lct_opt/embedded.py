@@ -14,13 +14,13 @@ from pathlib import Path
 
 import numpy as np
 
-from .atomic import atomic_write_json, atomic_write_text
-from .closed_loop import Sampling
-from .experiment import setup_controller, simulate
-from .gainset import load_gainset
-from .params import ModelData
-from .scenario import load_scenario
-from .simulate import SimOptions
+from lct_opt.atomic import atomic_write_json, atomic_write_text
+from lct_opt.closed_loop import Sampling
+from lct_opt.experiment import setup_controller, simulate
+from lct_opt.gainset import load_gainset
+from lct_opt.params import ModelData
+from lct_opt.scenario import load_scenario
+from lct_opt.simulate import SimOptions
 
 RATES_HZ = (1000.0, 500.0, 250.0, 200.0)
 """Controller rates, Hz (divisors of the 1 kHz plant step)."""

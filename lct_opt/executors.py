@@ -13,8 +13,8 @@ from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from typing import Any
 
-from . import allocator
-from .errors import LctOptError
+from lct_opt import allocator
+from lct_opt.errors import LctOptError
 
 EXECUTORS = ("serial", "local", "dask")
 
@@ -135,7 +135,7 @@ class DaskExecutor(Executor):
         try:
             from dask.distributed import Client, LocalCluster
 
-            from .dask_plugin import AllocatorPlugin
+            from lct_opt.dask_plugin import AllocatorPlugin
         except ImportError as exc:  # pragma: no cover - depends on the environment
             raise MissingExtraError(
                 "the dask executor needs the optional extra: pip install -e '.[dask]'"

@@ -12,19 +12,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .closed_loop import (
-    N_PLANT,
-    DiscreteController,
-    DiscretePlant,
-    LoopInputs,
-    LoopStructure,
-    Sampling,
-    loop_inputs,
-)
-from .gains import GainSet
-from .params import ModelData, PlantParams
-from .scenario import REPO_ROOT, Scenario
-from .simulate import SimOptions, SimResult, Simulator
+from lct_opt.closed_loop import N_PLANT, DiscreteController, DiscretePlant, LoopInputs, LoopStructure, Sampling, loop_inputs
+from lct_opt.gains import GainSet
+from lct_opt.params import ModelData, PlantParams
+from lct_opt.scenario import REPO_ROOT, Scenario
+from lct_opt.simulate import SimOptions, SimResult, Simulator
 
 DEFAULT_HINF_FILE = REPO_ROOT / "results" / "hinf_riccati.json"
 """Where ``lct-opt synth --method riccati`` saves the H-inf controller by default."""
@@ -54,7 +46,7 @@ class ContinuousController:
 
 @lru_cache(maxsize=8)
 def _load_hinf_cached(path: str, mtime: float) -> ContinuousController:
-    from .synth import load_controller
+    from lct_opt.synth import load_controller
 
     ss = load_controller(path)
     return ContinuousController(
@@ -64,7 +56,7 @@ def _load_hinf_cached(path: str, mtime: float) -> ContinuousController:
 
 @lru_cache(maxsize=2)
 def _synthesize_default() -> ContinuousController:
-    from .synth import synthesize
+    from lct_opt.synth import synthesize
 
     res = synthesize("riccati")
     K = res.controller
@@ -183,7 +175,7 @@ def wind_torque_batch(
     scenario: Scenario, model: ModelData, seeds: list[int], wind_file: str | Path | None = None
 ) -> np.ndarray:
     """Wind torque for each run, (n_runs, N) N m: seeded realisations or a replayed record."""
-    from . import wind
+    from lct_opt import wind
 
     if wind_file is not None:
         rec = wind.load_wind_record(wind_file)

@@ -17,13 +17,13 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from .atomic import atomic_write_text
-from .closed_loop import C_NAMES, LoopInputs, Sampling, controller_step_expr
-from .errors import LctOptError
-from .experiment import ControllerSetup
-from .params import ModelData
-from .scenario import Scenario
-from .simulate import linear_spectral_radius
+from lct_opt.atomic import atomic_write_text
+from lct_opt.closed_loop import C_NAMES, LoopInputs, Sampling, controller_step_expr
+from lct_opt.errors import LctOptError
+from lct_opt.experiment import ControllerSetup
+from lct_opt.params import ModelData
+from lct_opt.scenario import Scenario
+from lct_opt.simulate import linear_spectral_radius
 
 PREFIX = "lct_dobcpc"
 
@@ -246,7 +246,7 @@ def export_c(
     Refuses (ExportError) when the controller's own discrete dynamics or the nominal closed
     loop are unstable at that rate, naming which and by how much.
     """
-    from . import __version__
+    from lct_opt import __version__
 
     out = Path(out)
     smp = dataclasses.replace(setup.structure.sampling, every=1)
@@ -336,8 +336,8 @@ def record_run(
     ValueError
         When ``inputs`` do not fit ``setup.structure``.
     """
-    from .closed_loop import _quantize
-    from .experiment import wind_torque_batch
+    from lct_opt.closed_loop import _quantize
+    from lct_opt.experiment import wind_torque_batch
 
     st = setup.structure
     inputs.check(st)

@@ -34,7 +34,7 @@ import numpy as np
 import scipy.linalg
 from scipy.optimize import brentq, minimize_scalar
 
-from .atomic import atomic_write_text
+from lct_opt.atomic import atomic_write_text
 
 __all__ = [
     "DobBandwidth",
@@ -484,8 +484,8 @@ def analyze_controller(
     -------
     FrequencyAnalysis
     """
-    from .linearize import discrete_loop
-    from .scenario import Scenario
+    from lct_opt.linearize import discrete_loop
+    from lct_opt.scenario import Scenario
 
     sc = Scenario("frequency", 0.0, 0.0, 0, dt=dt, horizon=max(20.0, 10 * dt))
     loop = discrete_loop(setup.structure, setup.inputs(model, sc), dt)
@@ -580,7 +580,7 @@ def plot_frequency(
     -------
     Path
     """
-    from .plots import plt, save_figure
+    from lct_opt.plots import plt, save_figure
 
     fig, axes = plt.subplots(3, 1, figsize=(9, 10), sharex=True)
     hz = 1.0 / (2.0 * math.pi)

@@ -7,9 +7,9 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from .errors import ConfigError
-from .scenario import REPO_ROOT
-from .tomlio import Fields, load_toml
+from lct_opt.errors import ConfigError
+from lct_opt.scenario import REPO_ROOT
+from lct_opt.tomlio import Fields, load_toml
 
 DEFAULT_GAINS_FILE = REPO_ROOT / "tuning" / "default_gains.toml"
 """The shipped default gain set: the paper's fixed values and documented starting values."""

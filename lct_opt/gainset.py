@@ -14,13 +14,13 @@ from typing import Any
 
 import numpy as np
 
-from .atomic import atomic_write_json
-from .closed_loop import Sampling
-from .controllers import lqr_dob_gains
-from .errors import ConfigError
-from .experiment import ContinuousController
-from .gains import UNITS, GainSet
-from .params import ModelData
+from lct_opt.atomic import atomic_write_json
+from lct_opt.closed_loop import Sampling
+from lct_opt.controllers import lqr_dob_gains
+from lct_opt.errors import ConfigError
+from lct_opt.experiment import ContinuousController
+from lct_opt.gains import UNITS, GainSet
+from lct_opt.params import ModelData
 
 SCHEMA = "lct-opt/gainset"
 SCHEMA_VERSION = 1

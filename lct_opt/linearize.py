@@ -12,17 +12,8 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
-from .closed_loop import (
-    C_NAMES,
-    CI,
-    MAT_NAMES,
-    PLANT_CY,
-    LoopInputs,
-    LoopStructure,
-    _symbols,
-    controller_step_expr,
-)
-from .model import RAD2ARCSEC
+from lct_opt.closed_loop import C_NAMES, CI, MAT_NAMES, PLANT_CY, LoopInputs, LoopStructure, _symbols, controller_step_expr
+from lct_opt.model import RAD2ARCSEC
 
 
 @dataclass(frozen=True)

@@ -13,7 +13,7 @@ import control
 import numpy as np
 import scipy.linalg
 
-from .params import PlantParams
+from lct_opt.params import PlantParams
 
 STATE_NAMES = ("I", "omega_m", "theta_m", "theta_1", "omega_1", "theta_2", "omega_2")
 """States in the paper's order: A, rad/s, rad (motor side); rad, rad/s, rad, rad/s (antenna)."""

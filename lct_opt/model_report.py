@@ -7,8 +7,8 @@ from __future__ import annotations
 
 import math
 
-from .model import RAD2ARCSEC, RAD2DEG, build_plant
-from .params import ModelData
+from lct_opt.model import RAD2ARCSEC, RAD2DEG, build_plant
+from lct_opt.params import ModelData
 
 PAPER_F2_HZ = 13.004
 """Reflector mode frequency, seed Eq. 8."""
@@ -66,7 +66,7 @@ def model_report(model: ModelData) -> dict:
     k_T = model.wind.k_T
     torque_at = {str(v): k_T * v * v for v in (10, 15, 20)}
     off = plant.p_offset_deg_per_torque(model.K_p)
-    from .wind import davenport_filter
+    from lct_opt.wind import davenport_filter
 
     fit = {}
     for v in (10.0, 15.0, 20.0):

@@ -12,14 +12,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .closed_loop import CI
-from .controllers import lqr_dob_sensitivity
-from .experiment import ControllerSetup, setup_controller, wind_torque_batch
-from .gains import GainSet
-from .params import ModelData
-from .scenario import Scenario
-from .simulate import SimOptions, Simulator
-from .tuning_spec import MODEL_OBJECTIVES, Penalties, TuningSpec
+from lct_opt.closed_loop import CI
+from lct_opt.controllers import lqr_dob_sensitivity
+from lct_opt.experiment import ControllerSetup, setup_controller, wind_torque_batch
+from lct_opt.gains import GainSet
+from lct_opt.params import ModelData
+from lct_opt.scenario import Scenario
+from lct_opt.simulate import SimOptions, Simulator
+from lct_opt.tuning_spec import MODEL_OBJECTIVES, Penalties, TuningSpec
 
 C_PARAMS = ("L1", "L2", "lam", "k_b", "k_f", "delta_h")
 """Tunable parameters that enter the compiled loop directly as entries of ``c``."""
@@ -88,7 +88,7 @@ class TuningObjective:
         self.n_grads = 0
         self._robust_spec = None
         if spec.objective.startswith("robust"):
-            from .robust_spec import load_robust_spec
+            from lct_opt.robust_spec import load_robust_spec
 
             self._robust_spec = load_robust_spec(spec.robust_spec)
 
@@ -108,11 +108,11 @@ class TuningObjective:
     def _model_objective(self, setup: ControllerSetup) -> Evaluation:
         """Exact stationary RMS (or its mean/p90 over sampled plants), no simulation."""
         if self.spec.objective == "stationary":
-            from .stationary import stationary_objective
+            from lct_opt.stationary import stationary_objective
 
             value = stationary_objective(setup, self.model, self.scenarios)
         else:
-            from .robust import robust_objective
+            from lct_opt.robust import robust_objective
 
             stat = "p90" if self.spec.objective == "robust-p90" else "mean"
             value = robust_objective(setup, self.model, self._robust_spec, statistic=stat)

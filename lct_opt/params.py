@@ -10,7 +10,7 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
-from .tomlio import Fields, load_toml
+from lct_opt.tomlio import Fields, load_toml
 
 DEFAULT_MODEL_FILE = Path(__file__).resolve().parent / "data" / "lct_azimuth.toml"
 """The shipped default reconstruction of the LCT azimuth axis."""

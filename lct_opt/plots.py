@@ -11,7 +11,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-from .simulate import SimResult  # noqa: E402
+from lct_opt.simulate import SimResult  # noqa: E402
 
 REQUIREMENT_ARCSEC = 3.0
 """LCT pointing requirement, arcsec RMS (seed §1)."""

@@ -37,14 +37,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .atomic import atomic_write_text
-from .closed_loop import N_PLANT, DiscretePlant
-from .executors import Executor, ExecutorOptions, make_executor
-from .model import RAD2ARCSEC, build_plant, zoh
-from .params import PlantParams
-from .robust_spec import PLANT_FIELDS, RobustSpec
-from .scenario import Scenario
-from .stationary import UNSTABLE_COST, sampled_wind, stationary_error
+from lct_opt.atomic import atomic_write_text
+from lct_opt.closed_loop import N_PLANT, DiscretePlant
+from lct_opt.executors import Executor, ExecutorOptions, make_executor
+from lct_opt.model import RAD2ARCSEC, build_plant, zoh
+from lct_opt.params import PlantParams
+from lct_opt.robust_spec import PLANT_FIELDS, RobustSpec
+from lct_opt.scenario import Scenario
+from lct_opt.stationary import UNSTABLE_COST, sampled_wind, stationary_error
 
 __all__ = [
     "STATISTICS",
@@ -333,9 +333,9 @@ TRUE_PLANT_STATES = 9
 
 def _evaluate_batch(task: _Task) -> list[SampleResult]:
     """Score a batch of plants (a picklable executor task)."""
-    from .experiment import wind_torque_batch
-    from .linearize import discrete_loop
-    from .simulate import SimOptions, Simulator
+    from lct_opt.experiment import wind_torque_batch
+    from lct_opt.linearize import discrete_loop
+    from lct_opt.simulate import SimOptions, Simulator
 
     setup, model = task.setup, task.model
     # The simulated setup per plant size: the 7-state plant, or the 9-state true plant with
@@ -404,9 +404,9 @@ def _nominal_result(
     simulate_runs: bool,
 ) -> SampleResult:
     """The nominal plant through the public API (experiment.simulate, stationary_rms)."""
-    from .experiment import simulate
-    from .simulate import SimOptions
-    from .stationary import stationary_rms
+    from lct_opt.experiment import simulate
+    from lct_opt.simulate import SimOptions
+    from lct_opt.stationary import stationary_rms
 
     rms, rho, st = [], 0.0, True
     sim_rms: list[float] = []
@@ -567,7 +567,7 @@ class RobustResult:
 
 
 def _resolve_scenarios(spec: RobustSpec) -> tuple[Scenario, ...]:
-    from .scenario import load_scenario
+    from lct_opt.scenario import load_scenario
 
     return tuple(load_scenario(s) for s in spec.scenarios)
 
@@ -742,7 +742,7 @@ def _summary_rows(results: Sequence[RobustResult]) -> list[dict]:
 
 def plot_robust(results: Sequence[RobustResult], path, metric: str = "simulated"):
     """Box plot of the per-plant RMS for each gain set, failed plants counted in the label."""
-    from .plots import REQUIREMENT_ARCSEC, plt, save_figure
+    from lct_opt.plots import REQUIREMENT_ARCSEC, plt, save_figure
 
     fig, ax = plt.subplots(figsize=(max(6.0, 1.3 * len(results) + 2), 4.8))
     data, labels = [], []

@@ -13,10 +13,10 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .closed_loop import CONTROLLER_NAMES
-from .params import PlantParams
-from .scenario import REPO_ROOT
-from .tomlio import Fields, load_toml
+from lct_opt.closed_loop import CONTROLLER_NAMES
+from lct_opt.params import PlantParams
+from lct_opt.scenario import REPO_ROOT
+from lct_opt.tomlio import Fields, load_toml
 
 __all__ = [
     "DEFAULT_ROBUST_FILE",

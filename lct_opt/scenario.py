@@ -7,8 +7,8 @@ import json
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-from .errors import ConfigError
-from .tomlio import Fields, load_toml
+from lct_opt.errors import ConfigError
+from lct_opt.tomlio import Fields, load_toml
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 SCENARIO_DIR = REPO_ROOT / "scenarios"

@@ -15,20 +15,10 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from . import closed_loop
-from .closed_loop import (
-    CI,
-    MAT_NAMES,
-    YI,
-    LoopInputs,
-    LoopStructure,
-    block_length,
-    horizon_functions,
-    step_expr,
-    step_function,
-)
-from .compiled import Interpreted, compile_functions
-from .model import RAD2ARCSEC, RAD2DEG
+from lct_opt import closed_loop
+from lct_opt.closed_loop import CI, MAT_NAMES, YI, LoopInputs, LoopStructure, block_length, horizon_functions, step_expr, step_function
+from lct_opt.compiled import Interpreted, compile_functions
+from lct_opt.model import RAD2ARCSEC, RAD2DEG
 
 _SOURCES = [
     Path(closed_loop.__file__),

@@ -46,9 +46,9 @@ from dataclasses import dataclass, replace
 import numpy as np
 import scipy.linalg
 
-from .errors import ConfigError
-from .params import PlantParams, WindParams
-from .scenario import Scenario
+from lct_opt.errors import ConfigError
+from lct_opt.params import PlantParams, WindParams
+from lct_opt.scenario import Scenario
 
 __all__ = [
     "TORQUE_MODELS",
@@ -172,7 +172,7 @@ def _sampled_wind_cached(
     dt: float,
     torque: str,
 ) -> SampledWind:
-    from . import wind
+    from lct_opt import wind
 
     empty = np.zeros((0, 0))
     if amplitude == 0.0:
@@ -554,7 +554,7 @@ def stationary_rms(
     -------
     StationaryRMS
     """
-    from .linearize import discrete_loop
+    from lct_opt.linearize import discrete_loop
 
     inputs = setup.inputs(model, scenario, true_plant=true_plant)
     loop = discrete_loop(setup.structure, inputs, scenario.dt)
@@ -701,8 +701,8 @@ def compare_with_simulation(
     -------
     (StationaryRMS, SimulatedMeanSquare)
     """
-    from .experiment import simulate
-    from .simulate import SimOptions
+    from lct_opt.experiment import simulate
+    from lct_opt.simulate import SimOptions
 
     sc = replace(scenario, gust_scaling="expected")
     exact = stationary_rms(setup, model, sc, torque=torque)
@@ -790,8 +790,8 @@ class _GridTask:
 
 
 def _grid_task(task: _GridTask) -> list[ComparisonCell]:
-    from .experiment import wind_torque_batch
-    from .simulate import SimOptions, Simulator
+    from lct_opt.experiment import wind_torque_batch
+    from lct_opt.simulate import SimOptions, Simulator
 
     sc = replace(task.scenario, gust_scaling="expected")
     W = wind_torque_batch(sc, task.model, list(task.seeds))
@@ -842,7 +842,7 @@ def compare_grid(
     list of ComparisonCell
         Scenario-major, in the order given.
     """
-    from .executors import Executor, ExecutorOptions, make_executor
+    from lct_opt.executors import Executor, ExecutorOptions, make_executor
 
     labs = tuple(labels) if labels is not None else tuple(s.name for s in setups)
     tasks = [_GridTask(tuple(setups), labs, model, sc, tuple(seeds)) for sc in scenarios]

@@ -30,19 +30,19 @@ from typing import Any
 
 import numpy as np
 
-from .atomic import atomic_write_json
-from .closed_loop import LoopStructure, Sampling
-from .errors import ConfigError
-from .executors import Executor, ExecutorOptions, make_executor
-from .experiment import ContinuousController, load_hinf, setup_controller, simulate
-from .gains import DEFAULT_GAINS_FILE, UNITS, GainSet, load_gains
-from .gainset import load_gainset, package_version
-from .params import ModelData, load_model
-from .scenario import REPO_ROOT, Scenario
-from .simulate import SimOptions, Simulator
-from .sweep_spec import ControllerEntry, GainSource, SweepSpec, _display_path
-from .tomlio import file_sha256
-from .tuning_spec import TuningSpec
+from lct_opt.atomic import atomic_write_json
+from lct_opt.closed_loop import LoopStructure, Sampling
+from lct_opt.errors import ConfigError
+from lct_opt.executors import Executor, ExecutorOptions, make_executor
+from lct_opt.experiment import ContinuousController, load_hinf, setup_controller, simulate
+from lct_opt.gains import DEFAULT_GAINS_FILE, UNITS, GainSet, load_gains
+from lct_opt.gainset import load_gainset, package_version
+from lct_opt.params import ModelData, load_model
+from lct_opt.scenario import REPO_ROOT, Scenario
+from lct_opt.simulate import SimOptions, Simulator
+from lct_opt.sweep_spec import ControllerEntry, GainSource, SweepSpec, _display_path
+from lct_opt.tomlio import file_sha256
+from lct_opt.tuning_spec import TuningSpec
 
 SCHEMA = "lct-opt/sweep"
 SCHEMA_VERSION = 1
@@ -470,7 +470,7 @@ def _finite(x: float) -> float | None:
 
 def _retune(task: BatchTask, tc: TaskCell) -> tuple[GainSet, dict]:
     """Retune ``tc.gains`` at the cell's wind (lct_opt.tune_run.run_job); slow."""
-    from .tune_run import TuneJob, run_job
+    from lct_opt.tune_run import TuneJob, run_job
 
     if tc.retune is None:  # pragma: no cover - guarded by the caller
         raise ValueError("no tuning spec")

@@ -22,10 +22,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .atomic import atomic_write_text
-from .compare_report import COLORS, LABELS
-from .plots import plt, save_figure
-from .sweep import PAPER_POINTS, load_results
+from lct_opt.atomic import atomic_write_text
+from lct_opt.compare_report import COLORS, LABELS
+from lct_opt.plots import plt, save_figure
+from lct_opt.sweep import PAPER_POINTS, load_results
 
 LEVELS_ARCSEC = (3.0, 10.0)
 """Pointing levels of the tolerance tables, arcsec RMS: the requirement and a 10 arcsec mark."""

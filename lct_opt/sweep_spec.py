@@ -40,12 +40,12 @@ from typing import Any
 
 import numpy as np
 
-from .closed_loop import CONTROLLER_NAMES
-from .errors import ConfigError
-from .gains import UNITS, GainSet
-from .scenario import REPO_ROOT, Scenario, load_scenario
-from .tomlio import Fields, file_sha256, load_toml
-from .tuning_spec import SamplingSpec, TuningSpec, load_tuning_spec, read_sampling
+from lct_opt.closed_loop import CONTROLLER_NAMES
+from lct_opt.errors import ConfigError
+from lct_opt.gains import UNITS, GainSet
+from lct_opt.scenario import REPO_ROOT, Scenario, load_scenario
+from lct_opt.tomlio import Fields, file_sha256, load_toml
+from lct_opt.tuning_spec import SamplingSpec, TuningSpec, load_tuning_spec, read_sampling
 
 SWEEP_DIR = REPO_ROOT / "sweeps"
 """The shipped sweep specs."""

@@ -9,7 +9,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from .errors import ConfigError
+from lct_opt.errors import ConfigError
 
 
 def load_toml(path: str | Path) -> dict[str, Any]:

@@ -17,9 +17,9 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from .gains import GainSet
-from .objective import TuningObjective
-from .tuning_spec import MODEL_OBJECTIVES, TuningSpec
+from lct_opt.gains import GainSet
+from lct_opt.objective import TuningObjective
+from lct_opt.tuning_spec import MODEL_OBJECTIVES, TuningSpec
 
 ProgressFn = Callable[[dict], None]
 

@@ -13,15 +13,15 @@ from pathlib import Path
 
 import numpy as np
 
-from .atomic import atomic_write_text
-from .gains import GainSet
-from .gainset import gainset_document, write_gainset
-from .objective import TuningObjective
-from .params import ModelData
-from .progress import progress_bar
-from .scenario import Scenario
-from .tune import TuneResult, tune
-from .tuning_spec import TuningSpec
+from lct_opt.atomic import atomic_write_text
+from lct_opt.gains import GainSet
+from lct_opt.gainset import gainset_document, write_gainset
+from lct_opt.objective import TuningObjective
+from lct_opt.params import ModelData
+from lct_opt.progress import progress_bar
+from lct_opt.scenario import Scenario
+from lct_opt.tune import TuneResult, tune
+from lct_opt.tuning_spec import TuningSpec
 
 REQUIREMENT = 3.0
 

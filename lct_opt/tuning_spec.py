@@ -9,10 +9,10 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .closed_loop import CONTROLLER_NAMES
-from .gains import TUNABLE, UNITS
-from .scenario import REPO_ROOT
-from .tomlio import Fields, file_sha256, load_toml
+from lct_opt.closed_loop import CONTROLLER_NAMES
+from lct_opt.gains import TUNABLE, UNITS
+from lct_opt.scenario import REPO_ROOT
+from lct_opt.tomlio import Fields, file_sha256, load_toml
 
 DEFAULT_SPEC_FILE = REPO_ROOT / "tuning" / "dob_cpc.toml"
 OBJECTIVES = ("mean", "worst", "stationary", "robust-mean", "robust-p90")
@@ -156,7 +156,7 @@ class SamplingSpec:
     diff_velocity: bool = False
 
     def sampling(self, dt: float):
-        from .closed_loop import Sampling
+        from lct_opt.closed_loop import Sampling
 
         return Sampling.at_rate(
             self.rate_hz, dt, self.delay, self.bits_A, self.bits_m, self.diff_velocity

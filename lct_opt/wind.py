@@ -27,9 +27,9 @@ from pathlib import Path
 import numpy as np
 import scipy.linalg
 
-from .errors import ConfigError
-from .params import WindParams
-from .scenario import Scenario
+from lct_opt.errors import ConfigError
+from lct_opt.params import WindParams
+from lct_opt.scenario import Scenario
 
 __all__ = [
     "DAVENPORT_FIT",

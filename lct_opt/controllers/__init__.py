@@ -4,11 +4,11 @@ Every block is a pure function of CasADi symbols (or floats) with its parameters
 arguments, so the simulator compiles them and the tuner differentiates through them.
 """
 
-from .csp import csp_block, sigmoid
-from .dob import dob_block
-from .lqr_dob import LqrDobGains, lqr_dob_block, lqr_dob_gains, lqr_dob_sensitivity
-from .p import p_block
-from .statespace import ss_block
+from lct_opt.controllers.csp import csp_block, sigmoid
+from lct_opt.controllers.dob import dob_block
+from lct_opt.controllers.lqr_dob import LqrDobGains, lqr_dob_block, lqr_dob_gains, lqr_dob_sensitivity
+from lct_opt.controllers.p import p_block
+from lct_opt.controllers.statespace import ss_block
 
 __all__ = [
     "LqrDobGains",

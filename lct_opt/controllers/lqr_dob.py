@@ -12,8 +12,8 @@ import casadi as ca
 import numpy as np
 import scipy.linalg
 
-from ..model import actuator_matrices_symbolic, zoh
-from ..params import PlantParams
+from lct_opt.model import actuator_matrices_symbolic, zoh
+from lct_opt.params import PlantParams
 
 
 @dataclass(frozen=True)

@@ -16,10 +16,10 @@ from typing import Any
 import numpy as np
 import scipy.linalg
 
-from ..errors import ConfigError, SynthesisError
-from .analysis import hinf_norm, is_stable, lft
-from .plant import GeneralizedPlant, check_assumptions
-from .result import HinfResult, make_result
+from lct_opt.errors import ConfigError, SynthesisError
+from lct_opt.synth.analysis import hinf_norm, is_stable, lft
+from lct_opt.synth.plant import GeneralizedPlant, check_assumptions
+from lct_opt.synth.result import HinfResult, make_result
 
 STRUCTURES = ("auto", "general", "df")
 

@@ -12,10 +12,10 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg
 
-from ..errors import ConfigError, SynthesisError
-from ..model import RAD2DEG, PlantModel, build_plant
-from ..params import load_model
-from .weights import HinfWeights
+from lct_opt.errors import ConfigError, SynthesisError
+from lct_opt.model import RAD2DEG, PlantModel, build_plant
+from lct_opt.params import load_model
+from lct_opt.synth.weights import HinfWeights
 
 STATE_SCALINGS = ("system", "state", "none")
 
@@ -367,7 +367,7 @@ def build_generalized_plant(
         ``A_cond_unscaled``/``A_cond_scaled`` (2-norm condition numbers) and the entry spreads
         ``system_norm_ratio_*`` of [A B; C 0].
     """
-    from .weights import load_weights
+    from lct_opt.synth.weights import load_weights
 
     w = load_weights() if weights is None else weights
     opts = PlantOptions() if options is None else options

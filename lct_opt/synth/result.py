@@ -16,19 +16,11 @@ import control
 import numpy as np
 import scipy.linalg
 
-from ..atomic import atomic_write_text
-from ..errors import ConfigError, SynthesisError
-from .analysis import (
-    Margins,
-    StateSpaceData,
-    hinf_norm,
-    is_stable,
-    lft,
-    loop_margins,
-    series,
-)
-from .plant import GeneralizedPlant, mixed_sensitivity
-from .weights import HinfWeights
+from lct_opt.atomic import atomic_write_text
+from lct_opt.errors import ConfigError, SynthesisError
+from lct_opt.synth.analysis import Margins, StateSpaceData, hinf_norm, is_stable, lft, loop_margins, series
+from lct_opt.synth.plant import GeneralizedPlant, mixed_sensitivity
+from lct_opt.synth.weights import HinfWeights
 
 CONTROLLER_SCHEMA = 1
 """Version of the controller file written by :meth:`HinfResult.save`."""
@@ -471,7 +463,7 @@ def reduce(
     -------
     ReductionResult
     """
-    from .plant import PlantOptions, build_generalized_plant
+    from lct_opt.synth.plant import PlantOptions, build_generalized_plant
 
     K = result.matrices()
     n = K.A.shape[0]

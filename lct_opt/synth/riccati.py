@@ -13,10 +13,10 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import ConfigError, SynthesisError
-from ._deadline import START_METHODS, run_with_deadline
-from .plant import GeneralizedPlant, check_assumptions
-from .result import HinfResult, make_result
+from lct_opt.errors import ConfigError, SynthesisError
+from lct_opt.synth._deadline import START_METHODS, run_with_deadline
+from lct_opt.synth.plant import GeneralizedPlant, check_assumptions
+from lct_opt.synth.result import HinfResult, make_result
 
 SLICOT_INFO = {
     1: "j-omega-axis rank condition (A3) failed: [A - jwI, B2; C1, D12] lost column rank",

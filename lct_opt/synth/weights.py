@@ -14,8 +14,8 @@ from typing import Any
 import control
 import numpy as np
 
-from ..errors import ConfigError, SynthesisError
-from ..tomlio import Fields, load_toml
+from lct_opt.errors import ConfigError, SynthesisError
+from lct_opt.tomlio import Fields, load_toml
 
 REPO_ROOT = Path(__file__).resolve().parent.parent.parent
 DEFAULT_WEIGHTS_FILE = REPO_ROOT / "tuning" / "hinf_weights.toml"
