@@ -24,8 +24,8 @@ from pathlib import Path
 import numpy as np
 
 from lct_opt import load_gains, load_model, load_scenario, setup_controller
-from lct_opt.export_c import PREFIX, controller_function, export_c
-from lct_opt.gainset import load_gainset
+from lct_opt.studies.export_c import PREFIX, controller_function, export_c
+from lct_opt.tuning.gainfile import load_gainset
 
 HARNESS = r"""
 #define _POSIX_C_SOURCE 199309L
@@ -86,10 +86,19 @@ def main() -> int:
         res = export_c(setup, model, sc, args.rate, out, record_seconds=20.0)
         (out / "bench.c").write_text(HARNESS)
         srcs = [f"{PREFIX}.c", f"{PREFIX}_core.c", "bench.c"]
-        subprocess.run(["gcc", "-std=c99", "-O2", "-fstack-usage", *srcs, "-o", "bench", "-lm"],
-                       cwd=out, check=True, capture_output=True)
-        run = subprocess.run(["./bench", "inputs.csv", str(args.repeats)], cwd=out, check=True,
-                             capture_output=True, text=True).stdout.split("\n")
+        subprocess.run(
+            ["gcc", "-std=c99", "-O2", "-fstack-usage", *srcs, "-o", "bench", "-lm"],
+            cwd=out,
+            check=True,
+            capture_output=True,
+        )
+        run = subprocess.run(
+            ["./bench", "inputs.csv", str(args.repeats)],
+            cwd=out,
+            check=True,
+            capture_output=True,
+            text=True,
+        ).stdout.split("\n")
         ns = [float(x) for x in run[: args.repeats]]
         state_bytes = int(run[args.repeats].split()[1])
         stack = {}
@@ -97,8 +106,11 @@ def main() -> int:
             for line in su.read_text().splitlines():
                 fn, size = line.split("\t")[0].split(":")[-1], int(line.split("\t")[1])
                 stack[fn] = size
-        step_stack = stack.get(f"{PREFIX}_step", 0) + stack.get(f"{PREFIX}_core", 0) + max(
-            (v for k, v in stack.items() if k.startswith("casadi_f")), default=0)
+        step_stack = (
+            stack.get(f"{PREFIX}_step", 0)
+            + stack.get(f"{PREFIX}_core", 0)
+            + max((v for k, v in stack.items() if k.startswith("casadi_f")), default=0)
+        )
         # Python baseline: the same step through CasADi, one call per step.
         dt_c = sc.dt * round(1 / (res.rate_hz * sc.dt))
         f = controller_function(setup, setup.inputs(model, sc), dt_c, name="lct_bench_py")
@@ -110,10 +122,16 @@ def main() -> int:
         py_ns = (time.perf_counter() - t0) / len(rows) * 1e9
     med = statistics.median(ns)
     outd = {
-        "controller": setup.name, "rate_hz": args.rate, "steps_per_repeat": 20000,
-        "c_ns_per_step_median": med, "c_ns_per_step_min": min(ns),
-        "python_casadi_ns_per_step": py_ns, "speedup": py_ns / med,
-        "state_bytes": state_bytes, "stack_bytes_step": step_stack, "stack_by_function": stack,
+        "controller": setup.name,
+        "rate_hz": args.rate,
+        "steps_per_repeat": 20000,
+        "c_ns_per_step_median": med,
+        "c_ns_per_step_min": min(ns),
+        "python_casadi_ns_per_step": py_ns,
+        "speedup": py_ns / med,
+        "state_bytes": state_bytes,
+        "stack_bytes_step": step_stack,
+        "stack_by_function": stack,
         "budget_fraction_at_rate": med * 1e-9 * args.rate,
     }
     if args.json:
@@ -122,10 +140,15 @@ def main() -> int:
     print(f"{setup.name} at {args.rate:g} Hz; {args.repeats} repeats of 20000 recorded steps")
     print(f"  generated C step   {med:9.1f} ns median (min {min(ns):.1f})")
     print(f"  Python via CasADi  {py_ns:9.1f} ns per step   ratio {py_ns / med:.0f}x")
-    parts = {k: v for k, v in stack.items() if k in (f"{PREFIX}_step", f"{PREFIX}_core")
-             or k.startswith("casadi_f")}
-    print(f"  state struct {state_bytes} bytes; stack of one step {step_stack} bytes "
-          f"(gcc -fstack-usage: {parts})")
+    parts = {
+        k: v
+        for k, v in stack.items()
+        if k in (f"{PREFIX}_step", f"{PREFIX}_core") or k.startswith("casadi_f")
+    }
+    print(
+        f"  state struct {state_bytes} bytes; stack of one step {step_stack} bytes "
+        f"(gcc -fstack-usage: {parts})"
+    )
     print(f"  uses {100 * med * 1e-9 * args.rate:.4f} % of the {1e3 / args.rate:g} ms period")
     return 0
 

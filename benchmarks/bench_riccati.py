@@ -24,7 +24,7 @@ import numpy as np
 import scipy.linalg
 
 from lct_opt.controllers import lqr_dob
-from lct_opt.params import load_model
+from lct_opt.model.params import load_model
 
 Q_VALUES = (1.0, 15.0, 100.0)
 """Tracking weights, 1/(N m)^2 (15: the paper's, seed §4.2)."""

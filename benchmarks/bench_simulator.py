@@ -5,7 +5,7 @@ torque record (1 ms step, 20000 steps, the deterministic disturbance of tests/re
 with the same convention: x_k at t_k = k dt, u_k from x_k, T_d[k] held over the step, exact
 zero-order hold of the plant.
 
-(a) ``lct_opt.simulate.Simulator.raw`` after a warm-up call (the set-up, which compiles or
+(a) ``lct_opt.loop.simulator.Simulator.raw`` after a warm-up call (the set-up, which compiles or
     loads the cached shared object, and the first call are timed separately);
 (b) the plain per-step NumPy loop ``tests.reference.simulate_p``;
 (c) ``control.input_output_response`` on a discrete-time ``control.interconnect`` of two
@@ -36,11 +36,12 @@ from pathlib import Path
 import control
 import numpy as np
 
-from lct_opt.closed_loop import YI, LoopStructure, loop_inputs
-from lct_opt.gains import GainSet
-from lct_opt.model import RAD2ARCSEC
-from lct_opt.params import load_model
-from lct_opt.simulate import Simulator
+from lct_opt.controllers.gains import GainSet
+from lct_opt.loop.inputs import loop_inputs
+from lct_opt.loop.simulator import Simulator
+from lct_opt.loop.structure import YI, LoopStructure
+from lct_opt.model.params import load_model
+from lct_opt.model.plant import RAD2ARCSEC
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO_ROOT))  # for the shared NumPy reference in tests/reference.py

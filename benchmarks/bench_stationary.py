@@ -2,7 +2,8 @@
 
 One controller on one scenario (default P+LQR-DOB on v15-a6, gust_scaling = "expected"):
 
-(a) the exact stationary RMS, ``lct_opt.stationary.stationary_rms`` end to end (loop inputs,
+(a) the exact stationary RMS, ``lct_opt.analysis.stationary.stationary_rms`` end to end
+(loop inputs,
     linearisation, wind filter, Lyapunov solves), median over repeats after a warm-up call;
     the first (cold) call, which also estimates the expected gust amplitude once per wind and
     horizon (cached), is reported separately, and so is the Lyapunov core alone;
@@ -43,15 +44,16 @@ import time  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from lct_opt import wind  # noqa: E402
-from lct_opt.closed_loop import CI, CONTROLLER_NAMES, YI  # noqa: E402
-from lct_opt.experiment import setup_controller  # noqa: E402
-from lct_opt.linearize import discrete_loop  # noqa: E402
-from lct_opt.model import RAD2ARCSEC  # noqa: E402
-from lct_opt.params import load_model  # noqa: E402
-from lct_opt.scenario import load_scenario  # noqa: E402
-from lct_opt.simulate import SimOptions, Simulator  # noqa: E402
-from lct_opt.stationary import sampled_wind, stationary_error, stationary_rms  # noqa: E402
+from lct_opt.analysis.sampled_wind import sampled_wind
+from lct_opt.analysis.stationary import stationary_error, stationary_rms
+from lct_opt.loop.linearize import discrete_loop
+from lct_opt.loop.setup import setup_controller
+from lct_opt.loop.simulator import SimOptions, Simulator
+from lct_opt.loop.structure import CI, CONTROLLER_NAMES, YI
+from lct_opt.model import wind
+from lct_opt.model.params import load_model
+from lct_opt.model.plant import RAD2ARCSEC
+from lct_opt.model.scenario import load_scenario
 
 TARGET_EXACT_S = 50e-3
 """Target: exact stationary RMS in under 50 ms."""

@@ -1,7 +1,7 @@
 """Sweep throughput: serial vs the local process pool vs Dask, on the same workload.
 
 Dask runs twice: as ``lct-opt sweep`` starts it (the workers' malloc thresholds fixed by
-``lct_opt.allocator``) and as ``--keep-allocator`` leaves it (``dask-env``: the nanny's
+``lct_opt.parallel.allocator``) and as ``--keep-allocator`` leaves it (``dask-env``: the nanny's
 ``MALLOC_TRIM_THRESHOLD_`` in force), which shows why the first exists.
 
 The workload is one sweep spec (written to a temporary folder): the four controllers on a
@@ -21,7 +21,7 @@ Reported:
   about the machine than about the executor);
 * the per-batch overhead: the median, for one real task of the workload sent alone, of its
   wall time through the executor minus its compute time in the worker;
-* the batch size the sweep uses (lct_opt.sweep.BATCH_RUNS) and why.
+* the batch size the sweep uses (lct_opt.studies.sweep.batch.BATCH_RUNS) and why.
 
 Run::
 
@@ -42,18 +42,12 @@ import tempfile
 import time
 from pathlib import Path
 
-from lct_opt.executors import DaskExecutor, Executor, ExecutorOptions, LocalExecutor
-from lct_opt.params import load_model
-from lct_opt.sweep import (
-    BATCH_RUNS,
-    BatchTask,
-    SweepOptions,
-    make_batches,
-    plan_cells,
-    run_batch,
-    run_sweep,
-)
-from lct_opt.sweep_spec import SweepSpec, load_sweep_spec
+from lct_opt.model.params import load_model
+from lct_opt.parallel.executors import DaskExecutor, Executor, ExecutorOptions, LocalExecutor
+from lct_opt.studies.sweep.batch import BATCH_RUNS, BatchTask, make_batches, run_batch
+from lct_opt.studies.sweep.plan import plan_cells
+from lct_opt.studies.sweep.run import SweepOptions, run_sweep
+from lct_opt.studies.sweep.spec import SweepSpec, load_sweep_spec
 
 TARGET_EFFICIENCY = 0.80
 """Target parallel efficiency on the cores of this machine."""
@@ -136,11 +130,13 @@ def main() -> None:
         out["runs_per_sweep"] = spec.n_runs
         model = load_model()
         first_task = make_batches(plan_cells(spec, model), model)[0][0]
-        makers = {"serial": (lambda: Executor(), 1), "local": (lambda: LocalExecutor(workers),
-                                                             workers)}
+        makers = {
+            "serial": (lambda: Executor(), 1),
+            "local": (lambda: LocalExecutor(workers), workers),
+        }
         makers["dask"] = (lambda: DaskExecutor(workers), workers)
         # The same cluster with the workers' malloc left as Dask's nanny sets it
-        # (MALLOC_TRIM_THRESHOLD_), to show what lct_opt.allocator is for.
+        # (MALLOC_TRIM_THRESHOLD_), to show what lct_opt.parallel.allocator is for.
         makers["dask-env"] = (lambda: DaskExecutor(workers, tune_allocator=False), workers)
         # One executor alive at a time: idle Dask workers (heartbeats, event loops) and an idle
         # pool would otherwise share the two cores with the one being timed.
@@ -160,9 +156,12 @@ def main() -> None:
                     out.setdefault(kind, {}).update(runs=got["runs"], tasks=got["tasks"])
                 wall = statistics.median(walls)
                 runs = out[kind]["runs"]
-                out[kind].update(wall_s=wall, runs_per_s=runs / wall,
-                                 runs_per_s_per_core=runs / wall / n,
-                                 cpu_share=statistics.median(share))
+                out[kind].update(
+                    wall_s=wall,
+                    runs_per_s=runs / wall,
+                    runs_per_s_per_core=runs / wall / n,
+                    cpu_share=statistics.median(share),
+                )
                 if kind != "serial":
                     out[kind].update(_task_overhead(ex, repeats))
                     out[kind]["per_batch_overhead_s"] = _batch_overhead(ex, first_task, repeats)
@@ -213,7 +212,7 @@ def main() -> None:
     b = out["batch"]
     ratio = b["task_over_dask_batch_overhead"]
     print(
-        f"\nbatch size: {BATCH_RUNS} runs per task (lct_opt.sweep.BATCH_RUNS) = about "
+        f"\nbatch size: {BATCH_RUNS} runs per task (studies.sweep.batch.BATCH_RUNS) = about "
         f"{b['task_s']:.2f} s of simulation at {b['serial_ms_per_run']:.1f} ms per run"
         + (f", {ratio:.0f} x the Dask per-batch overhead" if ratio else "")
         + "; long enough that the overhead is negligible, short enough that a 1000-cell sweep "

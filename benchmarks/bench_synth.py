@@ -37,14 +37,18 @@ def main(argv: list[str] | None = None) -> int:
         med, solve, best, res = bench(method, args.runs)
         out[method] = (med, res)
         ok = "ok" if med < TARGETS_S[method] else "SLOW"
-        print(f"{method:8s} median wall {med:8.3f} s (min {best:.3f} s, solver {solve:.3f} s, "
-              f"target {TARGETS_S[method]:g} s: {ok})  gamma_opt {res.gamma_opt:.6f}  "
-              f"gamma {res.gamma:.6f}  hinf_norm {res.hinf_norm:.6f}  "
-              f"GM {res.gain_margin:.3g}  PM {res.phase_margin_deg:.3g} deg  "
-              f"wc {res.crossover:.3g} rad/s  stable(unshifted plant) {res.stable_true_plant}")
+        print(
+            f"{method:8s} median wall {med:8.3f} s (min {best:.3f} s, solver {solve:.3f} s, "
+            f"target {TARGETS_S[method]:g} s: {ok})  gamma_opt {res.gamma_opt:.6f}  "
+            f"gamma {res.gamma:.6f}  hinf_norm {res.hinf_norm:.6f}  "
+            f"GM {res.gain_margin:.3g}  PM {res.phase_margin_deg:.3g} deg  "
+            f"wc {res.crossover:.3g} rad/s  stable(unshifted plant) {res.stable_true_plant}"
+        )
     (tr, rr), (tl, rl) = out["riccati"], out["lmi"]
-    print(f"time ratio lmi/riccati {tl / tr:.1f}; gamma_opt ratio lmi/riccati "
-          f"{rl.gamma_opt / rr.gamma_opt:.5f}; gamma ratio {rl.gamma / rr.gamma:.5f}")
+    print(
+        f"time ratio lmi/riccati {tl / tr:.1f}; gamma_opt ratio lmi/riccati "
+        f"{rl.gamma_opt / rr.gamma_opt:.5f}; gamma ratio {rl.gamma / rr.gamma:.5f}"
+    )
     return 0 if all(out[m][0] < TARGETS_S[m] for m in out) else 1
 
 

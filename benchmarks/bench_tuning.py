@@ -30,13 +30,13 @@ from pathlib import Path
 
 import numpy as np
 
-from lct_opt.experiment import wind_torque_batch
-from lct_opt.gains import load_gains
-from lct_opt.objective import TuningObjective
-from lct_opt.params import load_model
-from lct_opt.scenario import list_scenarios, load_scenario
-from lct_opt.tune_run import TuneJob, run_job
-from lct_opt.tuning_spec import ParamSpec, load_tuning_spec
+from lct_opt.controllers.gains import load_gains
+from lct_opt.loop.runs import wind_torque_batch
+from lct_opt.model.params import load_model
+from lct_opt.model.scenario import list_scenarios, load_scenario
+from lct_opt.tuning.objective import TuningObjective
+from lct_opt.tuning.run import TuneJob, run_job
+from lct_opt.tuning.spec import ParamSpec, load_tuning_spec
 
 
 def interleaved_medians(fns: dict, repeats: int) -> dict[str, float]:
@@ -76,7 +76,8 @@ def main() -> int:
     if args.controller:
         spec = dataclasses.replace(spec, controller=args.controller)
     seven = spec.params + tuple(
-        p for p in (ParamSpec("Q", 1.0, 100.0, "log"),) if p.name not in spec.names)
+        p for p in (ParamSpec("Q", 1.0, 100.0, "log"),) if p.name not in spec.names
+    )
     spec7 = dataclasses.replace(spec, params=seven)
     sc = load_scenario(args.scenario)
     obj = TuningObjective(spec7, [sc], model, base, seeds=(0,))
@@ -104,15 +105,20 @@ def main() -> int:
 
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
-        res, _ = run_job(TuneJob(sc.name, [sc]), spec, model, base, Path(tmp),
-                         show_progress=False)
+        res, _ = run_job(TuneJob(sc.name, [sc]), spec, model, base, Path(tmp), show_progress=False)
         t_tune = time.perf_counter() - t0
         t_all = None
         if args.all:
             t0 = time.perf_counter()
             for name in list_scenarios():
-                run_job(TuneJob(name, [load_scenario(name)]), spec, model, base, Path(tmp),
-                        show_progress=False)
+                run_job(
+                    TuneJob(name, [load_scenario(name)]),
+                    spec,
+                    model,
+                    base,
+                    Path(tmp),
+                    show_progress=False,
+                )
             t_all = time.perf_counter() - t0
 
     out = {
@@ -131,20 +137,29 @@ def main() -> int:
         "tune_all_s": t_all,
         "targets": {"gradient_ratio_max": 4.0, "tune_one_s_max": 60.0, "tune_all_s_max": 600.0},
     }
-    out["pass"] = bool(out["ratio_gradient_full_over_sim"] <= 4.0 and t_tune < 60.0
-                       and (t_all is None or t_all < 600.0))
+    out["pass"] = bool(
+        out["ratio_gradient_full_over_sim"] <= 4.0
+        and t_tune < 60.0
+        and (t_all is None or t_all < 600.0)
+    )
     if args.json:
         print(json.dumps(out, indent=2))
         return 0
     print(f"controller {spec.controller} on {sc.name}; medians over {args.repeats} repeats")
     print(f"  one 20 s simulation                     {t_sim * 1e3:8.2f} ms")
-    print(f"  RMS + gradient (7 params), compiled     {t_grad_core * 1e3:8.2f} ms  "
-          f"= {t_grad_core / t_sim:.2f} x simulation")
-    print(f"  RMS + gradient incl. ARE sensitivities  {t_grad * 1e3:8.2f} ms  "
-          f"= {t_grad / t_sim:.2f} x simulation   (target <= 4)")
+    print(
+        f"  RMS + gradient (7 params), compiled     {t_grad_core * 1e3:8.2f} ms  "
+        f"= {t_grad_core / t_sim:.2f} x simulation"
+    )
+    print(
+        f"  RMS + gradient incl. ARE sensitivities  {t_grad * 1e3:8.2f} ms  "
+        f"= {t_grad / t_sim:.2f} x simulation   (target <= 4)"
+    )
     print(f"  exact evaluation (scores, stability)    {t_eval * 1e3:8.2f} ms")
-    print(f"  two-stage tuning of {sc.name}            {t_tune:8.1f} s    (target < 60 s); "
-          f"held-out {res.baseline_heldout:.3f} -> {res.heldout:.3f} arcsec")
+    print(
+        f"  two-stage tuning of {sc.name}            {t_tune:8.1f} s    (target < 60 s); "
+        f"held-out {res.baseline_heldout:.3f} -> {res.heldout:.3f} arcsec"
+    )
     if t_all is not None:
         print(f"  tuning all nine scenarios               {t_all:8.1f} s    (target < 600 s)")
     print("PASS" if out["pass"] else "FAIL", "against the targets")

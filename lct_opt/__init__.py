@@ -10,14 +10,15 @@ from importlib.metadata import PackageNotFoundError, version
 # and fight the process pool of sweeps; a user's own setting wins.
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-from lct_opt.closed_loop import CONTROLLER_NAMES, LoopStructure, Sampling
-from lct_opt.errors import ConfigError, LctOptError, SimulationError, SynthesisError
-from lct_opt.experiment import ControllerSetup, load_hinf, setup_controller, simulate
-from lct_opt.gains import GainSet, load_gains
-from lct_opt.model import PlantModel, build_plant, symbolic_plant
-from lct_opt.params import ModelData, PlantParams, WindParams, load_model
-from lct_opt.scenario import Scenario, list_scenarios, load_scenario
-from lct_opt.simulate import RunScore, SimOptions, SimResult, Simulator
+from lct_opt.controllers.gains import GainSet, load_gains
+from lct_opt.io.errors import ConfigError, LctOptError, SimulationError, SynthesisError
+from lct_opt.loop.runs import simulate
+from lct_opt.loop.setup import ControllerSetup, load_hinf, setup_controller
+from lct_opt.loop.simulator import RunScore, SimOptions, SimResult, Simulator
+from lct_opt.loop.structure import CONTROLLER_NAMES, LoopStructure, Sampling
+from lct_opt.model.params import ModelData, PlantParams, WindParams, load_model
+from lct_opt.model.plant import PlantModel, build_plant, symbolic_plant
+from lct_opt.model.scenario import Scenario, list_scenarios, load_scenario
 
 try:
     __version__ = version("lct-opt")

@@ -2,8 +2,8 @@
 
 Reimplements, from the equations of the model spec and the controller docstrings, the
 discretisation, every controller block and the per-step closed loop, in plain Python loops.
-It takes only the continuous plant matrices from :mod:`lct_opt.model` and the parameter type
-from :mod:`lct_opt.params`; it must not import the closed-loop assembly, the controllers or the
+It takes only the continuous plant matrices from :mod:`lct_opt.model.plant` and the parameter type
+from :mod:`lct_opt.model.params`; it must not import the closed-loop assembly, the controllers or the
 simulator it is used to check.
 
 Conventions (the same as the simulator's): the state x_k is the state at t_k = k dt; the
@@ -20,8 +20,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg
 
-from lct_opt.model import build_plant
-from lct_opt.params import PlantParams
+from lct_opt.model.params import PlantParams
+from lct_opt.model.plant import build_plant
 
 RAD2DEG = 180.0 / math.pi
 """Degrees per radian."""

@@ -34,7 +34,7 @@ def response_mp(A, B, C, D, z) -> mpmath.matrix:
 
 
 def return_difference_mp(loop, omega: float, dt: float) -> float:
-    """|1 + L(e^{j omega dt})| with L = -K P of a ``lct_opt.linearize`` loop, 50 digits."""
+    """|1 + L(e^{j omega dt})| with L = -K P of a ``lct_opt.loop.linearize`` loop, 50 digits."""
     with mpmath.workdps(DIGITS):
         z = mpmath.exp(1j * mpmath.mpf(omega) * mpmath.mpf(dt))
         P = response_mp(loop.Ad, loop.Bu, loop.Cy, np.zeros((3, 1)), z)
@@ -45,12 +45,12 @@ def return_difference_mp(loop, omega: float, dt: float) -> float:
 def main() -> None:
     import control
 
-    from lct_opt.closed_loop import CONTROLLER_NAMES
-    from lct_opt.experiment import setup_controller
-    from lct_opt.frequency import analyze_controller
-    from lct_opt.linearize import discrete_loop
-    from lct_opt.params import load_model
-    from lct_opt.scenario import Scenario
+    from lct_opt.analysis.frequency import analyze_controller
+    from lct_opt.loop.linearize import discrete_loop
+    from lct_opt.loop.setup import setup_controller
+    from lct_opt.loop.structure import CONTROLLER_NAMES
+    from lct_opt.model.params import load_model
+    from lct_opt.model.scenario import Scenario
 
     dt = 1e-3
     model = load_model()

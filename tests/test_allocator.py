@@ -2,7 +2,7 @@
 
 Dask's nanny starts workers with ``MALLOC_TRIM_THRESHOLD_`` set, which freezes glibc's mmap
 threshold at 128 KiB: each freed 1 MiB block is returned to the kernel and the next one
-comes with fresh pages, 1 MiB / 4 KiB = 256 minor faults. ``lct_opt.allocator.configure``
+comes with fresh pages, 1 MiB / 4 KiB = 256 minor faults. ``lct_opt.parallel.allocator.configure``
 must bring that to (almost) nothing. Counting faults is exact, unlike timing.
 """
 
@@ -15,7 +15,7 @@ import sys
 
 import pytest
 
-from lct_opt import allocator
+from lct_opt.parallel import allocator
 
 pytestmark = pytest.mark.skipif(
     platform.system() != "Linux" or platform.libc_ver()[0] != "glibc", reason="glibc only"
@@ -27,7 +27,7 @@ PAGES_PER_MIB = 2**20 // 4096
 
 def test_configure_stops_fresh_pages_per_block():
     code = (
-        "from lct_opt import allocator\n"
+        "from lct_opt.parallel import allocator\n"
         "b = allocator.reuse_faults()\n"
         "ok = allocator.configure()\n"
         "print(b, ok, allocator.reuse_faults())\n"
@@ -43,7 +43,7 @@ def test_configure_stops_fresh_pages_per_block():
 
 
 def test_dask_workers_are_configured_by_the_executor(fresh_cluster):
-    from lct_opt.executors import DaskExecutor
+    from lct_opt.parallel.executors import DaskExecutor
 
     distributed = pytest.importorskip("distributed")
     with distributed.Client(fresh_cluster) as c:  # no plugin yet

@@ -6,12 +6,13 @@ from pathlib import Path
 
 import pytest
 
-from lct_opt.errors import ConfigError
-from lct_opt.gains import load_gains
-from lct_opt.params import DEFAULT_MODEL_FILE, load_model
-from lct_opt.scenario import SCENARIO_DIR, list_scenarios, load_scenario
+from lct_opt.controllers.gains import load_gains
+from lct_opt.io.errors import ConfigError
+from lct_opt.io.resources import data_file
+from lct_opt.model.params import DEFAULT_MODEL_FILE, load_model
+from lct_opt.model.scenario import list_scenarios, load_scenario
 
-GOOD = (SCENARIO_DIR / "v15-a6.toml").read_text()
+GOOD = data_file("scenario", "v15-a6").read_text()
 
 
 def _write(tmp_path: Path, text: str, name: str = "bad.toml") -> Path:

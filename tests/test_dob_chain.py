@@ -9,10 +9,11 @@ import numpy as np
 import pytest
 
 from lct_opt import GainSet, load_model, load_scenario, setup_controller, simulate
-from lct_opt.compare import judge_claims, run_comparison
-from lct_opt.compare_report import table_markdown, write_comparison
 from lct_opt.controllers import csp_block, dob_block, lqr_dob_block, lqr_dob_gains
-from lct_opt.model import RAD2ARCSEC
+from lct_opt.model.plant import RAD2ARCSEC
+from lct_opt.report.compare import table_markdown, write_comparison
+from lct_opt.studies.claims import judge_claims
+from lct_opt.studies.compare import run_comparison
 
 DT = 1e-3
 
@@ -67,7 +68,7 @@ def test_lqr_dob_removes_the_steady_offset(model):
     for name in ("p", "p+lqrdob"):
         setup = setup_controller(name, GainSet())
         inp = setup.inputs(model, sc)
-        from lct_opt.simulate import Simulator
+        from lct_opt.loop.simulator import Simulator
 
         sim = Simulator(setup.structure, sc.dt, sc.n_steps)
         res = sim.run(inp, np.full((1, sc.n_steps), T), sc.window)

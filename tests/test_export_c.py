@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from lct_opt import Sampling, load_gains, load_model, load_scenario, setup_controller, simulate
-from lct_opt.closed_loop import YI
-from lct_opt.export_c import ExportError, build_and_replay, export_c, relative_error
-from lct_opt.simulate import Simulator
+from lct_opt.loop.simulator import Simulator
+from lct_opt.loop.structure import YI
+from lct_opt.studies.export_c import ExportError, build_and_replay, export_c, relative_error
 
 needs_gcc = pytest.mark.skipif(shutil.which("gcc") is None, reason="no C compiler (gcc)")
 

@@ -1,4 +1,4 @@
-"""Tests of lct_opt.frequency: margins against python-control, loop identities, DOB bandwidth.
+"""Tests of lct_opt.analysis.frequency: margins against python-control, loop identities, DOB bandwidth.
 
 References: python-control 0.10.2 (``control.stability_margins`` on a ``control.frd`` of the
 same discrete loop, which python-control builds and evaluates from the matrices itself); the
@@ -22,19 +22,19 @@ import numpy as np
 import pytest
 from reference_mp import return_difference_mp
 
-from lct_opt.closed_loop import CONTROLLER_NAMES
-from lct_opt.experiment import setup_controller
-from lct_opt.frequency import (
+from lct_opt.analysis.frequency import (
     analyze_controller,
     dob_bandwidth_analytic,
     state_space_response,
-    write_frequency_report,
 )
-from lct_opt.linearize import discrete_loop
-from lct_opt.model import build_plant
-from lct_opt.params import load_model
-from lct_opt.scenario import Scenario, load_scenario
-from lct_opt.stationary import stationary_rms
+from lct_opt.analysis.stationary import stationary_rms
+from lct_opt.loop.linearize import discrete_loop
+from lct_opt.loop.setup import setup_controller
+from lct_opt.loop.structure import CONTROLLER_NAMES
+from lct_opt.model.params import load_model
+from lct_opt.model.plant import build_plant
+from lct_opt.model.scenario import Scenario, load_scenario
+from lct_opt.report.frequency import write_frequency_report
 
 DT = 1e-3
 """Loop step, s (spec: 1 ms)."""
@@ -179,7 +179,7 @@ def test_cli_analyze_freq(analyses, capsys, tmp_path):
     import argparse
     import json
 
-    from lct_opt.cli_analysis import add_analysis_commands
+    from lct_opt.cli.analyze import add_analysis_commands
 
     ap = argparse.ArgumentParser(prog="lct-opt")
     add_analysis_commands(ap.add_subparsers(dest="command", required=True))

@@ -1,4 +1,4 @@
-"""Tests of lct_opt.model: the open-loop modes, steady states and the symbolic CasADi plant.
+"""Tests of lct_opt.model.plant: the open-loop modes, steady states and the symbolic CasADi plant.
 
 Every reference value names its source: the seed paper (seed Eq. N), the model spec
 (/work/shared/spec/model.md, "spec"), or a hand formula derived in a comment.
@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 import scipy.signal
 
-from lct_opt.model import PlantModel, build_plant, symbolic_plant
-from lct_opt.params import PlantParams, load_model
+from lct_opt.model.params import PlantParams, load_model
+from lct_opt.model.plant import PlantModel, build_plant, symbolic_plant
 
 
 @pytest.fixture(scope="module")

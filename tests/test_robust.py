@@ -1,4 +1,4 @@
-"""Tests of lct_opt.robust and lct_opt.robust_spec: sampling, the 9-state true plant (in the
+"""Tests of lct_opt.analysis.robust and lct_opt.analysis.robust_spec: sampling, the 9-state true plant (in the
 linear path and in the compiled simulator), the zero-spread identity with the nominal result,
 determinism across executors, the spec errors.
 
@@ -16,32 +16,29 @@ import math
 import numpy as np
 import pytest
 
-from lct_opt.closed_loop import YI
-from lct_opt.errors import ConfigError
-from lct_opt.executors import ExecutorOptions
-from lct_opt.experiment import setup_controller, simulate, wind_torque_batch
-from lct_opt.linearize import discrete_loop
-from lct_opt.model import RAD2DEG
-from lct_opt.params import load_model
-from lct_opt.robust import (
-    DiscretePlant,
+from lct_opt.analysis.robust import robust_objective, run_robust
+from lct_opt.analysis.robust_plants import (
     ExtraMode,
     close_loop,
     plant_with_extra_mode,
-    robust_objective,
-    run_robust,
     sample_plants,
-    write_robust_report,
 )
-from lct_opt.robust_spec import PLANT_FIELDS, load_robust_spec
-from lct_opt.scenario import Scenario, load_scenario
-from lct_opt.simulate import SimOptions, Simulator, linear_spectral_radius
-from lct_opt.stationary import (
-    sampled_wind,
-    simulated_mean_square,
-    stationary_error,
-    stationary_rms,
-)
+from lct_opt.analysis.robust_spec import PLANT_FIELDS, load_robust_spec
+from lct_opt.analysis.sampled_wind import sampled_wind
+from lct_opt.analysis.stationary import stationary_error, stationary_rms
+from lct_opt.analysis.validation import simulated_mean_square
+from lct_opt.io.errors import ConfigError
+from lct_opt.loop.inputs import DiscretePlant
+from lct_opt.loop.linearize import discrete_loop
+from lct_opt.loop.runs import simulate, wind_torque_batch
+from lct_opt.loop.setup import setup_controller
+from lct_opt.loop.simulator import SimOptions, Simulator, linear_spectral_radius
+from lct_opt.loop.structure import YI
+from lct_opt.model.params import load_model
+from lct_opt.model.plant import RAD2DEG
+from lct_opt.model.scenario import Scenario, load_scenario
+from lct_opt.parallel.executors import ExecutorOptions
+from lct_opt.report.robust import write_robust_report
 
 Z_MAX = 4.0
 """z-value of the Monte Carlo tolerance (4 standard errors, as in tests/test_stationary.py)."""
@@ -359,7 +356,7 @@ def test_cli_robust_json(spec, model, capsys):
     import argparse
     import json
 
-    from lct_opt.cli_analysis import add_analysis_commands
+    from lct_opt.cli.analyze import add_analysis_commands
 
     ap = argparse.ArgumentParser(prog="lct-opt")
     add_analysis_commands(ap.add_subparsers(dest="command", required=True))

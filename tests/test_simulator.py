@@ -1,4 +1,4 @@
-"""Tests of lct_opt.simulate: the compiled simulator against the NumPy reference and hand truth.
+"""Tests of lct_opt.loop.simulator: the compiled simulator against the NumPy reference and hand truth.
 
 The reference (tests/reference.py) reimplements the loops from their equations in plain NumPy.
 Every other reference value names its source: the seed paper (seed Eq. N), the model spec
@@ -15,12 +15,13 @@ import numpy as np
 import pytest
 import reference as ref
 
-from lct_opt.closed_loop import YI, DiscreteController, LoopStructure, loop_inputs
 from lct_opt.controllers import lqr_dob_gains
-from lct_opt.gains import GainSet
-from lct_opt.model import RAD2ARCSEC, build_plant
-from lct_opt.params import ModelData, load_model
-from lct_opt.simulate import SimOptions, Simulator
+from lct_opt.controllers.gains import GainSet
+from lct_opt.loop.inputs import DiscreteController, loop_inputs
+from lct_opt.loop.simulator import SimOptions, Simulator
+from lct_opt.loop.structure import YI, LoopStructure
+from lct_opt.model.params import ModelData, load_model
+from lct_opt.model.plant import RAD2ARCSEC, build_plant
 
 DT = 1e-3
 """Simulation step, s (spec: 1 ms)."""

@@ -1,4 +1,4 @@
-"""Tests of lct_opt.stationary: the exact stationary RMS against analytic truth, an independent
+"""Tests of lct_opt.analysis.stationary: the exact stationary RMS against analytic truth, an independent
 frequency-domain integral and long Monte Carlo simulations of the same linear regime.
 
 Reference values name their source: a hand formula in a comment, the model spec
@@ -28,25 +28,25 @@ import math
 import numpy as np
 import pytest
 
-from lct_opt import wind
-from lct_opt.closed_loop import CONTROLLER_NAMES
-from lct_opt.experiment import setup_controller, simulate
-from lct_opt.gains import GainSet
-from lct_opt.linearize import discrete_loop
-from lct_opt.model import build_plant
-from lct_opt.params import load_model
-from lct_opt.scenario import Scenario, load_scenario
-from lct_opt.simulate import SimOptions
-from lct_opt.stationary import (
-    LYAPUNOV_METHODS,
+from lct_opt.analysis.lyapunov import LYAPUNOV_METHODS, discrete_lyapunov
+from lct_opt.analysis.sampled_wind import sampled_wind
+from lct_opt.analysis.stationary import (
     UNSTABLE_COST,
-    compare_with_simulation,
-    discrete_lyapunov,
-    sampled_wind,
     stationary_error,
     stationary_objective,
     stationary_rms,
 )
+from lct_opt.analysis.validation import compare_with_simulation
+from lct_opt.controllers.gains import GainSet
+from lct_opt.loop.linearize import discrete_loop
+from lct_opt.loop.runs import simulate
+from lct_opt.loop.setup import setup_controller
+from lct_opt.loop.simulator import SimOptions
+from lct_opt.loop.structure import CONTROLLER_NAMES
+from lct_opt.model import wind
+from lct_opt.model.params import load_model
+from lct_opt.model.plant import build_plant
+from lct_opt.model.scenario import Scenario, load_scenario
 
 Z_MAX = 4.0
 """z-value of the Monte Carlo tolerance (4 standard errors)."""
@@ -76,7 +76,7 @@ def mc_scenario(amplitude: float, window: tuple[float, float] = (20.0, 80.0)) ->
 
 
 def test_p_dc_gain_equals_hand_formula(model):
-    # Hand formula (lct_opt.model.PlantModel.p_offset_deg_per_torque, from the spec's steady
+    # Hand formula (lct_opt.model.plant.PlantModel.p_offset_deg_per_torque, from the spec's steady
     # state): at rest the reducer carries -T_d, so I = -T_d/(N K_DCM), u_c = R_a I / K_amp and
     # e = u_c / K_p deg. The discrete DC gain of a ZOH loop equals the continuous one.
     sc = load_scenario("v15-a6")
@@ -116,14 +116,14 @@ def test_torque_moments_through_a_one_step_delay(model):
 
 
 def test_scale_is_the_wind_modules_expected_scale(model):
-    # The simulator's wind for gust_scaling = "expected" (lct_opt.wind.realize) uses the same
+    # The simulator's wind for gust_scaling = "expected" (lct_opt.model.wind.realization.realize) uses the same
     # scale as the stationary analysis, to the last bit.
     sc = dataclasses.replace(load_scenario("v10-a6"), gust_scaling="expected")
     assert sampled_wind(sc, model.wind).scale == wind.realize(sc, model.wind, 0).scale
 
 
 def test_gust_variance_equals_the_filter_variance(model):
-    # C P C^T of lct_opt.wind is the unscaled gust variance; the stationary analysis must
+    # C P C^T of lct_opt.model.wind is the unscaled gust variance; the stationary analysis must
     # report s sqrt(C P C^T).
     sc = load_scenario("v20-a2")
     w = sampled_wind(sc, model.wind)
@@ -190,7 +190,7 @@ def test_lyapunov_matches_frequency_integral(model, name):
 def test_doubling_agrees_with_scipy_away_from_the_unit_circle(model, name):
     # For the P and P+LQR-DOB loops (spectral radius <= 0.998) scipy's bilinear solver is
     # accurate; the two routes must agree. (On the H-inf loops, radius 1 - 1e-6, scipy loses
-    # about six digits: see lct_opt.stationary.discrete_lyapunov.)
+    # about six digits: see lct_opt.analysis.lyapunov.discrete_lyapunov.)
     sc = load_scenario("v15-a6")
     setup = setup_controller(name)
     loop = discrete_loop(setup.structure, setup.inputs(model, sc), sc.dt)
@@ -280,7 +280,7 @@ def test_stationary_objective_is_the_mean_and_penalises_instability(model):
 def _cli(argv: list[str]) -> int:
     import argparse
 
-    from lct_opt.cli_analysis import add_analysis_commands
+    from lct_opt.cli.analyze import add_analysis_commands
 
     ap = argparse.ArgumentParser(prog="lct-opt")
     add_analysis_commands(ap.add_subparsers(dest="command", required=True))

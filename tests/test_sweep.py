@@ -18,12 +18,14 @@ from pathlib import Path
 
 import pytest
 
-from lct_opt.cli_sweep import add_sweep_commands
-from lct_opt.errors import ConfigError
-from lct_opt.executors import ExecutorOptions
-from lct_opt.sweep import SweepOptions, SweepProgress, SweepResult, plan_cells, run_sweep
-from lct_opt.sweep_report import write_report
-from lct_opt.sweep_spec import load_sweep_spec
+from lct_opt.cli.sweep import add_sweep_commands
+from lct_opt.io.errors import ConfigError
+from lct_opt.parallel.executors import ExecutorOptions
+from lct_opt.report.sweep.page import write_report
+from lct_opt.studies.sweep.plan import plan_cells
+from lct_opt.studies.sweep.results import SweepProgress, SweepResult
+from lct_opt.studies.sweep.run import SweepOptions, run_sweep
+from lct_opt.studies.sweep.spec import load_sweep_spec
 
 BASE = """\
 name = "short"
@@ -132,7 +134,7 @@ def test_dask_cluster_is_bit_identical(serial, spec_file, tmp_path, cluster):
 
 
 def test_dask_survives_a_killed_worker(serial, spec_file, tmp_path, cluster):
-    from lct_opt.executors import DaskExecutor
+    from lct_opt.parallel.executors import DaskExecutor
 
     ex = DaskExecutor(2, cluster.scheduler_address)
     killed: list[int] = []
@@ -198,7 +200,7 @@ def test_interrupted_sweep_resumes_computing_only_missing_cells(serial, spec_fil
 
 def test_cache_key_covers_gains_seeds_and_wind(spec_file, tmp_path):
     spec = load_sweep_spec(spec_file)
-    from lct_opt.params import load_model
+    from lct_opt.model.params import load_model
 
     keys = [p.key for p in plan_cells(spec, load_model())]
     assert len(set(keys)) == len(keys) == N_CELLS
@@ -273,7 +275,7 @@ def test_malformed_spec_names_file_and_field(spec_file, tmp_path, old, new, fiel
 
 
 def test_missing_tuned_gain_sets_name_the_entry(tmp_path):
-    from lct_opt.params import load_model
+    from lct_opt.model.params import load_model
 
     _write(tmp_path, "base.toml", BASE)
     (tmp_path / "gains").mkdir()
@@ -291,10 +293,11 @@ def test_missing_tuned_gain_sets_name_the_entry(tmp_path):
 
 
 def test_tuned_source_takes_the_nearest_paper_case(tmp_path):
-    from lct_opt.gains import GainSet
-    from lct_opt.gainset import gainset_document, write_gainset
-    from lct_opt.params import load_model
-    from lct_opt.sweep import PAPER_POINTS, nearest_paper_scenario
+    from lct_opt.controllers.gains import GainSet
+    from lct_opt.model.params import load_model
+    from lct_opt.studies.sweep.keys import PAPER_POINTS
+    from lct_opt.studies.sweep.plan import nearest_paper_scenario
+    from lct_opt.tuning.gainfile import gainset_document, write_gainset
 
     model = load_model()
     empty = {"seeds": [0], "per_scenario": {}, "mean": 0.0}
@@ -379,7 +382,7 @@ def test_retune_hook_tunes_then_scores_and_caches(tmp_path):
 
 
 def test_dask_without_the_extra_names_it(spec_file, tmp_path, monkeypatch):
-    from lct_opt.executors import MissingExtraError
+    from lct_opt.parallel.executors import MissingExtraError
 
     monkeypatch.setitem(sys.modules, "dask.distributed", None)  # import now fails
     with pytest.raises(MissingExtraError, match=r"\[dask\]"):
@@ -426,7 +429,7 @@ def test_cli_handlers_resume_and_rerender(serial, spec_file, capsys):
 
 def test_importing_the_sweep_does_not_import_dask():
     code = (
-        "import sys, lct_opt.sweep, lct_opt.sweep_report, lct_opt.cli_sweep; "
+        "import sys, lct_opt.studies.sweep, lct_opt.report.sweep, lct_opt.cli.sweep; "
         "print(sorted(m for m in sys.modules if m.split('.')[0] in ('dask', 'distributed')))"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)

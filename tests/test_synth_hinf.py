@@ -13,7 +13,7 @@ from functools import cache
 import numpy as np
 import pytest
 
-from lct_opt.errors import ConfigError, SynthesisError
+from lct_opt.io.errors import ConfigError, SynthesisError
 from lct_opt.synth import (
     GeneralizedPlant,
     HinfWeights,
@@ -120,9 +120,10 @@ def test_lmi_gamma_matches_riccati(problem: str) -> None:
     assert lmi.gamma == pytest.approx(ric.gamma_opt, rel=0.02)
 
 
-@pytest.mark.parametrize(("route", "problem"), [("riccati", "lct-paper"),
-                                                ("riccati", "lct-mild-W2"),
-                                                ("lmi", "lct-mild-W2")])
+@pytest.mark.parametrize(
+    ("route", "problem"),
+    [("riccati", "lct-paper"), ("riccati", "lct-mild-W2"), ("lmi", "lct-mild-W2")],
+)
 def test_controller_stabilizes_unshifted_plant(route: str, problem: str) -> None:
     res = solved(route, problem)
     assert res.stable_true_plant
@@ -131,10 +132,14 @@ def test_controller_stabilizes_unshifted_plant(route: str, problem: str) -> None
     assert 3.0 < res.crossover < 8.0
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "known limitation: the LMI route realises the disturbance-feedforward controller with an "
-    "observer of r that copies the shifted plant and never corrects its integrator mode, so "
-    "with the unshifted plant the loop has a slow unstable pole (about +0.03 rad/s)"))
+@pytest.mark.xfail(
+    strict=True,
+    reason=(
+        "known limitation: the LMI route realises the disturbance-feedforward controller with an "
+        "observer of r that copies the shifted plant and never corrects its integrator mode, so "
+        "with the unshifted plant the loop has a slow unstable pole (about +0.03 rad/s)"
+    ),
+)
 def test_lmi_paper_controller_stabilizes_unshifted_plant() -> None:
     assert solved("lmi", "lct-paper").stable_true_plant
 
@@ -259,8 +264,9 @@ def test_gain_margin_of_triple_lag() -> None:
     # Reference: L = 1/(s(s+1)(s+2)) crosses -180 deg at w = sqrt(2), where |L| = 1/6, so
     # GM = 6 exactly (Routh: s^3 + 3 s^2 + 2 s + k is marginal at k = 6).
     A = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.0, -2.0, -3.0]])
-    L = StateSpaceData(A, np.array([[0.0], [0.0], [1.0]]), np.array([[1.0, 0.0, 0.0]]),
-                       np.zeros((1, 1)))
+    L = StateSpaceData(
+        A, np.array([[0.0], [0.0], [1.0]]), np.array([[1.0, 0.0, 0.0]]), np.zeros((1, 1))
+    )
     m = loop_margins(L)
     assert m.gain_margin == pytest.approx(6.0, rel=1e-8)
     assert m.phase_crossover == pytest.approx(math.sqrt(2.0), rel=1e-8)

@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from lct_opt.errors import SynthesisError
-from lct_opt.model import actuator_matrices_symbolic
-from lct_opt.params import load_model
+from lct_opt.io.errors import SynthesisError
+from lct_opt.model.params import load_model
+from lct_opt.model.plant import actuator_matrices_symbolic
 from lct_opt.synth import (
     GeneralizedPlant,
     HinfWeights,
@@ -38,8 +38,10 @@ R_VALUES = (1e-3, R_REPRESENTATIVE, 1.0)
 
 def actuator() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """A_g, B_g, C_g of seed Eq. 25-26 for the shipped model (x_g = [I, omega_m, theta_m])."""
-    Ag, Bg, Cg = (np.array(ca.DM(M), dtype=float) for M in
-                  actuator_matrices_symbolic(load_model().plant.as_dict()))
+    Ag, Bg, Cg = (
+        np.array(ca.DM(M), dtype=float)
+        for M in actuator_matrices_symbolic(load_model().plant.as_dict())
+    )
     return Ag, Bg.reshape(3, 1), Cg.reshape(1, 3)
 
 
@@ -142,10 +144,13 @@ def _scalar_dgkf() -> GeneralizedPlant:
     return GeneralizedPlant(A, B, C, D, nw=2, nz=2, nu=1, ny=1, state_scales=np.ones(1))
 
 
-@pytest.mark.parametrize(("route", "options"), [
-    ("riccati", RiccatiOptions(gamma_start=2.0, gamma_max=2.0)),
-    ("lmi", LmiOptions(gamma_max=2.0)),
-])
+@pytest.mark.parametrize(
+    ("route", "options"),
+    [
+        ("riccati", RiccatiOptions(gamma_start=2.0, gamma_max=2.0)),
+        ("lmi", LmiOptions(gamma_max=2.0)),
+    ],
+)
 def test_unreachable_level_is_reported(route: str, options) -> None:
     # No stabilizing controller reaches gamma = 2 < 1 + sqrt(3) (closed form, test_synth_hinf).
     solve = solve_riccati if route == "riccati" else solve_lmi

@@ -8,16 +8,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from lct_opt.errors import ConfigError
-from lct_opt.experiment import setup_controller, simulate
-from lct_opt.gains import load_gains
-from lct_opt.gainset import load_gainset
-from lct_opt.objective import TuningObjective
-from lct_opt.params import load_model
-from lct_opt.scenario import load_scenario
-from lct_opt.tune import tune
-from lct_opt.tune_run import TuneJob, run_job
-from lct_opt.tuning_spec import load_tuning_spec
+from lct_opt.controllers.gains import load_gains
+from lct_opt.io.errors import ConfigError
+from lct_opt.loop.runs import simulate
+from lct_opt.loop.setup import setup_controller
+from lct_opt.model.params import load_model
+from lct_opt.model.scenario import load_scenario
+from lct_opt.tuning.gainfile import load_gainset
+from lct_opt.tuning.objective import TuningObjective
+from lct_opt.tuning.optimizers import tune
+from lct_opt.tuning.run import TuneJob, run_job
+from lct_opt.tuning.spec import load_tuning_spec
 
 SPEC = """
 [tune]

@@ -1,4 +1,4 @@
-"""Tests of lct_opt.wind: spectrum, fit, discretisation, Eq. 35 scaling, determinism, replay."""
+"""Tests of lct_opt.model.wind: spectrum, fit, discretisation, Eq. 35 scaling, determinism, replay."""
 
 from __future__ import annotations
 
@@ -14,10 +14,10 @@ import scipy.integrate
 import scipy.linalg
 import scipy.signal
 
-from lct_opt import wind
-from lct_opt.errors import ConfigError
-from lct_opt.params import load_model
-from lct_opt.scenario import list_scenarios, load_scenario
+from lct_opt.io.errors import ConfigError
+from lct_opt.model import wind
+from lct_opt.model.params import load_model
+from lct_opt.model.scenario import list_scenarios, load_scenario
 
 SCENARIOS = list_scenarios()
 WIND = load_model().wind
@@ -40,15 +40,20 @@ def test_davenport_psd_integrates_to_closed_form():
     vbar = 15.0
     total, _ = scipy.integrate.quad(
         lambda u: (lambda f: f * wind.davenport_psd(f, vbar, L_U, KAPPA))(math.exp(u)),
-        -40.0, 40.0, limit=500, epsabs=0.0, epsrel=1e-10,
+        -40.0,
+        40.0,
+        limit=500,
+        epsabs=0.0,
+        epsrel=1e-10,
     )
     assert total == pytest.approx(6 * KAPPA * vbar**2, rel=1e-8)
     assert wind.davenport_band_variance(0.0, math.inf, vbar, L_U, KAPPA) == pytest.approx(
-        6 * KAPPA * vbar**2, rel=1e-14)
-    band, _ = scipy.integrate.quad(lambda f: wind.davenport_psd(f, vbar, L_U, KAPPA), 0.1, 2.0,
-                                   epsabs=0.0, epsrel=1e-11)
-    assert wind.davenport_band_variance(0.1, 2.0, vbar, L_U, KAPPA) == pytest.approx(band,
-                                                                                     rel=1e-9)
+        6 * KAPPA * vbar**2, rel=1e-14
+    )
+    band, _ = scipy.integrate.quad(
+        lambda f: wind.davenport_psd(f, vbar, L_U, KAPPA), 0.1, 2.0, epsabs=0.0, epsrel=1e-11
+    )
+    assert wind.davenport_band_variance(0.1, 2.0, vbar, L_U, KAPPA) == pytest.approx(band, rel=1e-9)
 
 
 def test_davenport_psd_asymptotes():
@@ -56,12 +61,14 @@ def test_davenport_psd_asymptotes():
     # S_v ~ 4 kappa vbar^2 x^(-2/3) / f for x >> 1.
     vbar = 10.0
     f = 1e-9
-    assert wind.davenport_psd(f, vbar, L_U, KAPPA) == pytest.approx(4 * KAPPA * L_U**2 * f,
-                                                                    rel=1e-9)
+    assert wind.davenport_psd(f, vbar, L_U, KAPPA) == pytest.approx(
+        4 * KAPPA * L_U**2 * f, rel=1e-9
+    )
     f = 1e6
     x = L_U * f / vbar
     assert wind.davenport_psd(f, vbar, L_U, KAPPA) == pytest.approx(
-        4 * KAPPA * vbar**2 * x ** (-2 / 3) / f, rel=1e-9)
+        4 * KAPPA * vbar**2 * x ** (-2 / 3) / f, rel=1e-9
+    )
 
 
 # ----------------------------------------------------------------------------- fit
@@ -132,7 +139,11 @@ def test_lyapunov_variance_is_the_psd_integral():
     filt = wind.davenport_filter(vbar, L_U, KAPPA)
     model_total, _ = scipy.integrate.quad(
         lambda u: math.exp(u) * filt.psd(np.array([math.exp(u)]))[0],
-        math.log(1e-9), math.log(1e7), limit=1000, epsabs=0.0, epsrel=1e-10,
+        math.log(1e-9),
+        math.log(1e7),
+        limit=1000,
+        epsabs=0.0,
+        epsrel=1e-10,
     )
     assert filt.variance == pytest.approx(model_total, rel=1e-7)
     band = wind.davenport_band_variance(1e-3, 50.0, vbar, L_U, KAPPA)
@@ -160,7 +171,11 @@ def test_exact_discretisation_against_analytic_identities(vbar, L_u, dt):
     np.testing.assert_allclose(disc.Ad, scipy.linalg.expm(filt.A * dt), rtol=1e-12, atol=1e-15)
     ref, _ = scipy.integrate.quad_vec(
         lambda t: (lambda E: E @ filt.B @ filt.B.T @ E.T)(scipy.linalg.expm(filt.A * t)),
-        0.0, dt, epsabs=0.0, epsrel=1e-12, limit=2000,
+        0.0,
+        dt,
+        epsabs=0.0,
+        epsrel=1e-12,
+        limit=2000,
     )
     scale = np.max(np.abs(ref))
     assert np.max(np.abs(disc.Qd - ref)) <= 1e-11 * scale
@@ -222,13 +237,12 @@ def test_physical_k_T_matches_the_spec():
 
 def test_expected_scaling_uses_the_monte_carlo_amplitude():
     # A 5 s horizon keeps the Monte Carlo cheap; the estimator is the same for 20 s.
-    scn = dataclasses.replace(load_scenario("v15-a6"), horizon=5.0, window=(1.0, 5.0),
-                              gust_scaling="expected")
-    est = wind.expected_gust_amplitude(scn.mean_speed, WIND.L_u, WIND.kappa, scn.n_steps,
-                                       scn.dt)
+    scn = dataclasses.replace(
+        load_scenario("v15-a6"), horizon=5.0, window=(1.0, 5.0), gust_scaling="expected"
+    )
+    est = wind.expected_gust_amplitude(scn.mean_speed, WIND.L_u, WIND.kappa, scn.n_steps, scn.dt)
     wind.expected_gust_amplitude.cache_clear()
-    again = wind.expected_gust_amplitude(scn.mean_speed, WIND.L_u, WIND.kappa, scn.n_steps,
-                                         scn.dt)
+    again = wind.expected_gust_amplitude(scn.mean_speed, WIND.L_u, WIND.kappa, scn.n_steps, scn.dt)
     assert again == est  # deterministic: fixed Monte Carlo seed
     assert est.n_samples == wind.EXPECTED_AMPLITUDE_SAMPLES
     # An independent Monte Carlo (other seeds) agrees within 4 combined standard errors.
@@ -265,8 +279,8 @@ def test_same_seed_same_numbers_other_seed_other_numbers():
 
 
 _HASH_SNIPPET = (
-    "import hashlib; from lct_opt import wind; from lct_opt.params import load_model; "
-    "from lct_opt.scenario import load_scenario; "
+    "import hashlib; from lct_opt.model import wind; from lct_opt.model.params import load_model; "
+    "from lct_opt.model.scenario import load_scenario; "
     "r = wind.realize(load_scenario('v15-a6'), load_model().wind, 3); "
     "print(hashlib.sha256(r.T_d.tobytes() + r.dv.tobytes()).hexdigest())"
 )
@@ -275,8 +289,9 @@ _HASH_SNIPPET = (
 def test_same_seed_identical_across_processes():
     r = wind.realize(load_scenario("v15-a6"), WIND, 3)
     here = hashlib.sha256(r.T_d.tobytes() + r.dv.tobytes()).hexdigest()
-    out = subprocess.run([sys.executable, "-c", _HASH_SNIPPET], capture_output=True, text=True,
-                         check=True)
+    out = subprocess.run(
+        [sys.executable, "-c", _HASH_SNIPPET], capture_output=True, text=True, check=True
+    )
     assert out.stdout.strip() == here
 
 
@@ -351,14 +366,14 @@ def _speed_csv(t, v, header="t,v"):
 def test_speed_record_replay_is_linear_interpolation(tmp_path):
     # A linear wind v = 8 + 0.5 t is reproduced exactly by linear interpolation.
     t = np.arange(0.0, 21.0, 0.1)
-    p = _write(tmp_path, "# measured at the site\n" + _speed_csv(t, 8 + 0.5 * t,
-                                                                  "time,wind_speed"))
+    p = _write(tmp_path, "# measured at the site\n" + _speed_csv(t, 8 + 0.5 * t, "time,wind_speed"))
     rec = wind.load_wind_record(p)
     assert rec.kind == "speed" and rec.time_column == "time" and rec.value_column == "wind_speed"
     grid = np.arange(20000) * 1e-3
     np.testing.assert_allclose(wind.resample_record(rec, grid), 8 + 0.5 * grid, rtol=1e-13)
-    np.testing.assert_allclose(wind.record_torque(rec, grid, 30.0),
-                               30.0 * (8 + 0.5 * grid) ** 2, rtol=1e-12)
+    np.testing.assert_allclose(
+        wind.record_torque(rec, grid, 30.0), 30.0 * (8 + 0.5 * grid) ** 2, rtol=1e-12
+    )
 
 
 def test_torque_record_is_used_as_is(tmp_path):
@@ -366,15 +381,22 @@ def test_torque_record_is_used_as_is(tmp_path):
     rec = wind.load_wind_record(p)
     assert rec.kind == "torque"
     grid = np.array([0.0, 5.0, 19.999])
-    np.testing.assert_allclose(wind.record_torque(rec, grid, 30.0), [100.0, 150.0, 299.99],
-                               rtol=1e-12)
+    np.testing.assert_allclose(
+        wind.record_torque(rec, grid, 30.0), [100.0, 150.0, 299.99], rtol=1e-12
+    )
 
 
 @pytest.mark.parametrize(
     ("header", "kind", "t_first"),
-    [("t,v", "speed", 0.0), ("time,speed", "speed", 0.0), ("T_S,V_W", "speed", 0.0),
-     ("v,t", "speed", 1.0), ("time_s,torque", "torque", 0.0), ("t,Td", "torque", 0.0),
-     ("t,wind_torque", "torque", 0.0)],
+    [
+        ("t,v", "speed", 0.0),
+        ("time,speed", "speed", 0.0),
+        ("T_S,V_W", "speed", 0.0),
+        ("v,t", "speed", 1.0),
+        ("time_s,torque", "torque", 0.0),
+        ("t,Td", "torque", 0.0),
+        ("t,wind_torque", "torque", 0.0),
+    ],
 )
 def test_accepted_header_spellings(tmp_path, header, kind, t_first):
     p = _write(tmp_path, header + "\n0,1\n1,2\n")
@@ -389,6 +411,7 @@ def _raises(path, field, *fragments):
         assert str(path) in msg and f"'{field}'" in msg
         for frag in fragments:
             assert frag in msg, msg
+
     return check
 
 
@@ -414,13 +437,13 @@ def test_record_gap_names_where(tmp_path):
     with pytest.raises(ConfigError) as info:
         wind.load_wind_record(p)
     # Row of t = 4.9 is data row 50, i.e. file line 51 (header on line 1).
-    _raises(p, "t", "between t = 4.9 s (line 51) and t = 8 s (line 52)", "median step")(
-        info.value)
+    _raises(p, "t", "between t = 4.9 s (line 51) and t = 8 s (line 52)", "median step")(info.value)
     # A documented max_gap accepts it, and a tighter one rejects regular steps.
     assert wind.load_wind_record(p, max_gap=3.5).t.size == t.size
     with pytest.raises(ConfigError, match="max_gap option"):
-        wind.load_wind_record(_write(tmp_path, _speed_csv([0.0, 1.0, 2.0], [1, 2, 3]), "b.csv"),
-                              max_gap=0.5)
+        wind.load_wind_record(
+            _write(tmp_path, _speed_csv([0.0, 1.0, 2.0], [1, 2, 3]), "b.csv"), max_gap=0.5
+        )
 
 
 @pytest.mark.parametrize(

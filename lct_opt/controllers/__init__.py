@@ -6,7 +6,12 @@ arguments, so the simulator compiles them and the tuner differentiates through t
 
 from lct_opt.controllers.csp import csp_block, sigmoid
 from lct_opt.controllers.dob import dob_block
-from lct_opt.controllers.lqr_dob import LqrDobGains, lqr_dob_block, lqr_dob_gains, lqr_dob_sensitivity
+from lct_opt.controllers.lqr_dob import (
+    LqrDobGains,
+    lqr_dob_block,
+    lqr_dob_gains,
+    lqr_dob_sensitivity,
+)
 from lct_opt.controllers.p import p_block
 from lct_opt.controllers.statespace import ss_block
 

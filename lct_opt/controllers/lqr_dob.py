@@ -12,8 +12,8 @@ import casadi as ca
 import numpy as np
 import scipy.linalg
 
-from lct_opt.model import actuator_matrices_symbolic, zoh
-from lct_opt.params import PlantParams
+from lct_opt.model.params import PlantParams
+from lct_opt.model.plant import actuator_matrices_symbolic, zoh
 
 
 @dataclass(frozen=True)
@@ -128,7 +128,7 @@ def lqr_dob_gains(
     dt : float
         Controller step, s.
     feedforward_gain : {"dc", "costate"}
-        See :class:`lct_opt.gains.GainSet`.
+        See :class:`lct_opt.controllers.gains.GainSet`.
 
     Results are cached (the tuner asks for the same gains for the exact evaluation, the
     gradient and the loop inputs); their arrays are read-only.

@@ -15,13 +15,33 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from lct_opt.errors import ConfigError
+from lct_opt.io.errors import ConfigError
 from lct_opt.synth.analysis import Margins, NormResult, hinf_norm, lft, loop_margins
 from lct_opt.synth.lmi import LmiOptions, LqrLmiResult, are_residual, lqr_lmi, solve_lmi
-from lct_opt.synth.plant import GeneralizedPlant, PlantOptions, build_generalized_plant, check_assumptions, mixed_sensitivity, shift_integrator
-from lct_opt.synth.result import ControllerFile, HinfResult, ReductionResult, load_controller, make_result, reduce
+from lct_opt.synth.plant import (
+    GeneralizedPlant,
+    PlantOptions,
+    build_generalized_plant,
+    check_assumptions,
+    mixed_sensitivity,
+    shift_integrator,
+)
+from lct_opt.synth.result import (
+    ControllerFile,
+    HinfResult,
+    ReductionResult,
+    load_controller,
+    make_result,
+    reduce,
+)
 from lct_opt.synth.riccati import RiccatiOptions, solve_riccati
-from lct_opt.synth.weights import DEFAULT_WEIGHTS_FILE, HinfWeights, WeightSpec, load_weights, plot_weights
+from lct_opt.synth.weights import (
+    DEFAULT_WEIGHTS_FILE,
+    HinfWeights,
+    WeightSpec,
+    load_weights,
+    plot_weights,
+)
 
 METHODS = ("riccati", "lmi")
 

@@ -7,7 +7,7 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-from lct_opt.errors import SynthesisError
+from lct_opt.io.errors import SynthesisError
 
 START_METHODS = ("fork", "spawn", "forkserver")
 

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 import scipy.linalg
 
-from lct_opt.errors import ConfigError, SynthesisError
+from lct_opt.io.errors import ConfigError, SynthesisError
 from lct_opt.synth.analysis import hinf_norm, is_stable, lft
 from lct_opt.synth.plant import GeneralizedPlant, check_assumptions
 from lct_opt.synth.result import HinfResult, make_result

@@ -12,9 +12,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg
 
-from lct_opt.errors import ConfigError, SynthesisError
-from lct_opt.model import RAD2DEG, PlantModel, build_plant
-from lct_opt.params import load_model
+from lct_opt.io.errors import ConfigError, SynthesisError
+from lct_opt.model.params import load_model
+from lct_opt.model.plant import RAD2DEG, PlantModel, build_plant
 from lct_opt.synth.weights import HinfWeights
 
 STATE_SCALINGS = ("system", "state", "none")
@@ -348,7 +348,7 @@ def build_generalized_plant(
 ) -> GeneralizedPlant:
     """The LCT mixed-sensitivity generalized plant in design coordinates.
 
-    The plant is :func:`lct_opt.model.build_plant` of the default model, input u_c [V], output
+    The plant is :func:`lct_opt.model.plant.build_plant` of the default model, input u_c [V], output
     theta_A in **deg** (seed Eq. 16; the existing P gain is in V/deg), so the controller maps
     an error in deg to volts. The wind torque T_d is not an input of the design.
 

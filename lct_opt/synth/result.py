@@ -16,9 +16,17 @@ import control
 import numpy as np
 import scipy.linalg
 
-from lct_opt.atomic import atomic_write_text
-from lct_opt.errors import ConfigError, SynthesisError
-from lct_opt.synth.analysis import Margins, StateSpaceData, hinf_norm, is_stable, lft, loop_margins, series
+from lct_opt.io.atomic import atomic_write_text
+from lct_opt.io.errors import ConfigError, SynthesisError
+from lct_opt.synth.analysis import (
+    Margins,
+    StateSpaceData,
+    hinf_norm,
+    is_stable,
+    lft,
+    loop_margins,
+    series,
+)
 from lct_opt.synth.plant import GeneralizedPlant, mixed_sensitivity
 from lct_opt.synth.weights import HinfWeights
 

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from lct_opt.errors import ConfigError, SynthesisError
+from lct_opt.io.errors import ConfigError, SynthesisError
 from lct_opt.synth._deadline import START_METHODS, run_with_deadline
 from lct_opt.synth.plant import GeneralizedPlant, check_assumptions
 from lct_opt.synth.result import HinfResult, make_result

@@ -14,11 +14,11 @@ from typing import Any
 import control
 import numpy as np
 
-from lct_opt.errors import ConfigError, SynthesisError
-from lct_opt.tomlio import Fields, load_toml
+from lct_opt.io import resources
+from lct_opt.io.errors import ConfigError, SynthesisError
+from lct_opt.io.toml import Fields, load_toml
 
-REPO_ROOT = Path(__file__).resolve().parent.parent.parent
-DEFAULT_WEIGHTS_FILE = REPO_ROOT / "tuning" / "hinf_weights.toml"
+DEFAULT_WEIGHTS_FILE = resources.data_file("tuning", "hinf_weights")
 """The shipped weights of seed §4.1 (found beside the package in a source or editable install)."""
 
 
@@ -287,7 +287,7 @@ def load_weights(path: str | Path | None = None) -> HinfWeights:
     ConfigError
         Naming the file and the field.
     """
-    p = DEFAULT_WEIGHTS_FILE if path is None else Path(path)
+    p = DEFAULT_WEIGHTS_FILE if path is None else resources.resolve(path, "tuning", "weights file")
     root = Fields(load_toml(p), p)
     meta = root.table("meta")
     meta.string("name", default="")

@@ -1,0 +1,1 @@
+"""Analyses of a tuned loop: exact stationary RMS, frequency views and margins, robustness."""

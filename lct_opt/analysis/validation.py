@@ -1,0 +1,269 @@
+"""The exact stationary RMS held against long simulations, cell by cell.
+
+Owns the Monte Carlo estimate, its z-score and the comparison grid. Must not format.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from lct_opt.analysis.stationary import StationaryRMS, stationary_rms
+from lct_opt.model.scenario import Scenario
+
+# ------------------------------------------------------------------- against simulation
+
+
+@dataclass(frozen=True)
+class SimulatedMeanSquare:
+    """Monte Carlo estimate of the mean square error over a window, with its standard error.
+
+    The runs are independent (one seed each), so the standard error of the mean square uses
+    the spread across runs of the per-run window mean squares: it accounts for the time
+    correlation inside a run without modelling it.
+
+    Attributes
+    ----------
+    mean_square : float
+        Mean over runs of the window mean square, arcsec^2 (NaN if any run diverged).
+    std_error : float
+        Sample standard deviation of the per-run mean squares / sqrt(n_runs), arcsec^2.
+    rms_arcsec : float
+        ``sqrt(mean_square)``, arcsec.
+    rms_std_error : float
+        Delta-method standard error of ``rms_arcsec``, ``std_error / (2 rms)``, arcsec.
+    mean_rms_arcsec : float
+        Mean over runs of the per-run RMS (the paper's statistic), arcsec.
+    n_runs : int
+    n_diverged : int
+    window : tuple of float
+        Scoring window, s.
+    """
+
+    mean_square: float
+    std_error: float
+    rms_arcsec: float
+    rms_std_error: float
+    mean_rms_arcsec: float
+    n_runs: int
+    n_diverged: int
+    window: tuple[float, float]
+
+    def z_score(self, exact: StationaryRMS) -> float:
+        """``(simulated - exact mean square) / std_error``, 1."""
+        if self.std_error == 0.0:
+            return 0.0 if self.mean_square == exact.mean_square else float("inf")
+        return (self.mean_square - exact.mean_square) / self.std_error
+
+
+def simulated_mean_square(
+    rms_per_run: Sequence[float], window: tuple[float, float], diverged: Sequence[bool]
+) -> SimulatedMeanSquare:
+    """Summarise per-run window RMS values (arcsec) as a mean-square estimate."""
+    rms = np.asarray(rms_per_run, dtype=float)
+    n_div = int(np.sum(np.asarray(diverged, dtype=bool)))
+    n = int(rms.size)
+    if n_div or n == 0:
+        nan = float("nan")
+        return SimulatedMeanSquare(nan, nan, nan, nan, nan, n, n_div, window)
+    ms = rms**2
+    mean = float(np.mean(ms))
+    se = float(np.std(ms, ddof=1) / math.sqrt(n)) if n > 1 else float("nan")
+    r = math.sqrt(mean)
+    return SimulatedMeanSquare(
+        mean,
+        se,
+        r,
+        se / (2.0 * r) if r > 0 else float("nan"),
+        float(np.mean(rms)),
+        n,
+        0,
+        window,
+    )
+
+
+def compare_with_simulation(
+    setup,
+    model,
+    scenario: Scenario,
+    seeds: Sequence[int],
+    *,
+    torque: str = "linear",
+) -> tuple[StationaryRMS, SimulatedMeanSquare]:
+    """Exact stationary RMS and the simulator's estimate on the same scenario.
+
+    The scenario is simulated with ``gust_scaling = "expected"`` (the stationary scaling);
+    every other field is kept. The simulation includes the step transient, saturation and the
+    torque ``k_T v|v|``; agreement needs a window that starts several
+    :attr:`StationaryRMS.slowest_time_constant_s` after the switch to fine tracking.
+
+    Parameters
+    ----------
+    setup : lct_opt.loop.setup.ControllerSetup
+    model : lct_opt.model.params.ModelData
+    scenario : Scenario
+    seeds : sequence of int
+        Run seeds.
+    torque : {"linear", "quadratic"}
+        Torque model of the exact figure.
+
+    Returns
+    -------
+    (StationaryRMS, SimulatedMeanSquare)
+    """
+    from lct_opt.loop.runs import simulate
+    from lct_opt.loop.simulator import SimOptions
+
+    sc = replace(scenario, gust_scaling="expected")
+    exact = stationary_rms(setup, model, sc, torque=torque)
+    res = simulate(setup, sc, model, list(seeds), options=SimOptions(keep_traces=False))
+    est = simulated_mean_square(
+        [s.rms_arcsec for s in res.scores], sc.window, [s.diverged for s in res.scores]
+    )
+    return exact, est
+
+
+# ------------------------------------------------------------ the controller x wind grid
+
+
+@dataclass(frozen=True)
+class ComparisonCell:
+    """Exact stationary RMS against the simulator for one controller on one scenario.
+
+    Attributes
+    ----------
+    scenario, controller : str
+    label : str
+        Gain-set label.
+    exact : StationaryRMS
+        Linear torque model.
+    exact_quadratic : StationaryRMS
+        Quadratic torque model (exact for v > 0).
+    sim : SimulatedMeanSquare
+        With ``gust_scaling = "expected"``.
+    t_linear_s : float
+        Median time fine tracking starts (0 for P, which has no switch), s.
+    settled : bool
+        The window starts at least 5 ringing time constants
+        (:attr:`StationaryRMS.ringing_time_constant_s`) after ``t_linear_s``, so the
+        oscillation the switch excites has decayed below 1 % in the window.
+    """
+
+    scenario: str
+    controller: str
+    label: str
+    exact: StationaryRMS
+    exact_quadratic: StationaryRMS
+    sim: SimulatedMeanSquare
+    t_linear_s: float
+    settled: bool
+
+    def row(self) -> dict[str, float | str | bool | int]:
+        """Flat, JSON- and CSV-ready numbers."""
+        s = self.sim
+        return {
+            "scenario": self.scenario,
+            "controller": self.controller,
+            "label": self.label,
+            "exact_rms_arcsec": self.exact.rms_arcsec,
+            "exact_bias_arcsec": self.exact.bias_arcsec,
+            "exact_std_arcsec": self.exact.std_arcsec,
+            "exact_quadratic_rms_arcsec": self.exact_quadratic.rms_arcsec,
+            "exact_quadratic_bias_arcsec": self.exact_quadratic.bias_arcsec,
+            "exact_quadratic_std_arcsec": self.exact_quadratic.std_arcsec,
+            "sim_rms_arcsec": s.rms_arcsec,
+            "sim_rms_std_error_arcsec": s.rms_std_error,
+            "sim_mean_rms_arcsec": s.mean_rms_arcsec,
+            "sim_mean_square": s.mean_square,
+            "sim_mean_square_std_error": s.std_error,
+            "n_runs": s.n_runs,
+            "n_diverged": s.n_diverged,
+            "z_linear": s.z_score(self.exact),
+            "z_quadratic": s.z_score(self.exact_quadratic),
+            "reverse_probability": self.exact.reverse_probability,
+            "slowest_time_constant_s": self.exact.slowest_time_constant_s,
+            "ringing_time_constant_s": self.exact.ringing_time_constant_s,
+            "ringing_frequency_hz": self.exact.ringing_frequency_hz,
+            "t_linear_s": self.t_linear_s,
+            "settled": self.settled,
+            "stable": self.exact.stable,
+        }
+
+
+@dataclass(frozen=True)
+class _GridTask:
+    setups: tuple
+    labels: tuple[str, ...]
+    model: object
+    scenario: Scenario
+    seeds: tuple[int, ...]
+
+
+def _grid_task(task: _GridTask) -> list[ComparisonCell]:
+    from lct_opt.loop.runs import wind_torque_batch
+    from lct_opt.loop.simulator import SimOptions, Simulator
+
+    sc = replace(task.scenario, gust_scaling="expected")
+    W = wind_torque_batch(sc, task.model, list(task.seeds))
+    cells = []
+    for setup, label in zip(task.setups, task.labels, strict=True):
+        ex = stationary_rms(setup, task.model, sc, torque="linear")
+        exq = stationary_rms(setup, task.model, sc, torque="quadratic")
+        sim = Simulator(setup.structure, sc.dt, sc.n_steps, SimOptions(keep_traces=False))
+        res = sim.run(setup.inputs(task.model, sc), W, sc.window)
+        est = simulated_mean_square(
+            [s.rms_arcsec for s in res.scores], sc.window, [s.diverged for s in res.scores]
+        )
+        ts = [s.t_switch for s in res.scores if s.t_switch is not None]
+        t_lin = float(np.median(ts)) if ts else 0.0
+        settled = bool(ex.stable and sc.window[0] - t_lin >= 5.0 * ex.ringing_time_constant_s)
+        cells.append(ComparisonCell(sc.name, setup.name, label, ex, exq, est, t_lin, settled))
+    return cells
+
+
+def compare_grid(
+    setups: Sequence,
+    model,
+    scenarios: Sequence[Scenario],
+    seeds: Sequence[int],
+    *,
+    labels: Sequence[str] | None = None,
+    executor=None,
+) -> list[ComparisonCell]:
+    """Exact stationary RMS against the simulator on a controller x scenario grid.
+
+    Each scenario is one executor task (its wind is realised once for every controller).
+
+    Parameters
+    ----------
+    setups : sequence of lct_opt.loop.setup.ControllerSetup
+    model : lct_opt.model.params.ModelData
+    scenarios : sequence of Scenario
+        Simulated with ``gust_scaling = "expected"``.
+    seeds : sequence of int
+        Run seeds per cell.
+    labels : sequence of str, optional
+        One per setup; the controller names by default.
+    executor : lct_opt.parallel.executors.ExecutorOptions or Executor, optional
+        Serial by default.
+
+    Returns
+    -------
+    list of ComparisonCell
+        Scenario-major, in the order given.
+    """
+    from lct_opt.parallel.executors import Executor, ExecutorOptions, make_executor
+
+    labs = tuple(labels) if labels is not None else tuple(s.name for s in setups)
+    tasks = [_GridTask(tuple(setups), labs, model, sc, tuple(seeds)) for sc in scenarios]
+    own = not isinstance(executor, Executor)
+    ex = make_executor(executor or ExecutorOptions(kind="serial")) if own else executor
+    try:
+        parts = ex.map(_grid_task, tasks)
+    finally:
+        if own:
+            ex.close()
+    return [c for part in parts for c in part]

@@ -1,0 +1,308 @@
+"""The analysis subcommands (``analyze rms``, ``analyze freq``, ``analyze report``, ``robust``).
+
+Owns their argument parsers, thin handlers returning exit codes, and
+:func:`write_analysis_results`, which produces the analysis results under a directory from
+the library calls. No numerics here: every number comes from lct_opt.analysis.stationary,
+lct_opt.analysis.frequency and lct_opt.analysis.robust. Wire it in with
+``add_analysis_commands(subparsers)`` from ``lct_opt.cli.main.build_parser``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+
+from lct_opt.loop.structure import CONTROLLER_NAMES
+from lct_opt.parallel.executors import EXECUTORS, ExecutorOptions
+from lct_opt.studies.analysis import write_analysis_results
+from lct_opt.tuning.sources import load_gain_sources
+
+
+def _emit(obj: dict | list, as_json: bool, text: str) -> None:
+    print(json.dumps(obj, indent=2, default=_json_default) if as_json else text)
+
+
+def _json_default(o):
+    import numpy as np
+
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, Path):
+        return str(o)
+    if isinstance(o, float | int):
+        return o
+    return str(o)
+
+
+def _scenarios(ref: str | None) -> list:
+    from lct_opt.model.scenario import list_scenarios, load_scenario
+
+    name = ref or "v15-a6"
+    return [load_scenario(n) for n in (list_scenarios() if name == "all" else [name])]
+
+
+def _executor(args: argparse.Namespace) -> ExecutorOptions:
+    return ExecutorOptions(kind=args.executor, workers=args.workers, cluster=args.cluster)
+
+
+# ------------------------------------------------------------------------------ handlers
+
+
+def cmd_analyze_rms(args: argparse.Namespace) -> int:
+    """``lct-opt analyze rms``: exact stationary RMS split into bias and fluctuation."""
+    from lct_opt.analysis.stationary import stationary_rms
+    from lct_opt.model.params import load_model
+
+    model = load_model(args.model)
+    sources = load_gain_sources(model, args.gains, args.controller, args.hinf, args.force)
+    out, lines, code = [], [], 0
+    for sc in _scenarios(args.scenario):
+        for src in sources:
+            r = stationary_rms(src.setup, model, sc, torque=args.torque)
+            out.append({"scenario": sc.name, "label": src.label, **r.as_dict()})
+            if not r.stable:
+                code = 3
+                lines.append(
+                    f"{sc.name:8s} {src.label:24s} UNSTABLE linear loop "
+                    f"(spectral radius {r.spectral_radius:.6g})"
+                )
+                continue
+            lines.append(
+                f'{sc.name:8s} {src.label:24s} RMS {r.rms_arcsec:8.4f}"  = sqrt(bias '
+                f'{r.bias_arcsec:+8.4f}"^2 + std {r.std_arcsec:7.4f}"^2)  '
+                f"[{r.torque} torque, gust std {r.gust_std_m_s:.3f} m/s, "
+                f"tau {r.slowest_time_constant_s:.3g} s]"
+            )
+    _emit(out[0] if len(out) == 1 else out, args.json, "\n".join(lines))
+    return code
+
+
+def cmd_analyze_freq(args: argparse.Namespace) -> int:
+    """``lct-opt analyze freq``: margins, S/T, T_d -> e and DOB bandwidth (plots with --out)."""
+    from lct_opt.analysis.frequency import analyze_controller
+    from lct_opt.model.params import load_model
+    from lct_opt.report.frequency import write_frequency_report
+
+    model = load_model(args.model)
+    sources = load_gain_sources(model, args.gains, args.controller, args.hinf, args.force)
+    analyses = [analyze_controller(s.setup, model, args.dt, label=s.label) for s in sources]
+    summaries = [a.summary() for a in analyses]
+    lines = []
+    for s in summaries:
+        lines.append(
+            f"{s['label']:24s} GM {s['gain_margin']:7.3f} ({s['gain_margin_db']:+6.2f} dB) at "
+            f"{s['phase_crossover_hz']:7.3f} Hz  PM {s['first_phase_margin_deg']:6.1f} deg at "
+            f"{s['first_gain_crossover_hz']:6.3f} Hz (min |PM| {s['phase_margin_deg']:+.1f} deg "
+            f"of {len(s['all_gain_crossovers_hz'])} crossing(s))  MM {s['modulus_margin']:.3f}"
+            + ("" if s["stable"] else "  UNSTABLE")
+        )
+        if "dob_T_do_loop_rad_s" in s:
+            lines.append(
+                f"{'':24s} DOB -3 dB: T_do {s['dob_T_do_loop_rad_s']:.4g} rad/s (loop), "
+                f"{s['dob_T_do_analytic_rad_s']:.4g} rad/s (analytic); "
+                f"d_hat {s['dob_d_hat_loop_rad_s']:.4g} rad/s (L2/J_A = "
+                f"{s['dob_d_hat_analytic_rad_s']:.4g})"
+            )
+    files = []
+    if args.out:
+        files = [str(p) for p in write_frequency_report(analyses, args.out)]
+        lines += ["wrote:"] + [f"  {f}" for f in files]
+    _emit({"controllers": summaries, "files": files}, args.json, "\n".join(lines))
+    return 0 if all(s["stable"] for s in summaries) else 3
+
+
+def _robust_text(results) -> list[str]:
+    lines = []
+    for r in results:
+        metrics = ["stationary"] + (["simulated"] if r.simulated else [])
+        for m in metrics:
+            s = r.stats(m)
+            lines.append(
+                f"{r.label:24s} {m:10s} stable {s.stable_fraction:6.1%}  median "
+                f'{s.median:7.4g}"  p90 {s.p90:7.4g}"  worst {s.worst:7.4g}"  pass '
+                f'{s.pass_rate:6.1%}  (nominal {s.nominal:.4g}")'
+            )
+        lines.append(
+            f"{'':24s} linear loop stable on {r.linear_stable_fraction:.1%} of plants "
+            f"({r.linear_stable_fraction_7:.1%} without the extra mode); {len(r.samples)} "
+            f"plants in {r.wall_s:.1f} s"
+        )
+    return lines
+
+
+def cmd_robust(args: argparse.Namespace) -> int:
+    """``lct-opt robust``: plant Monte Carlo of one or more gain sets."""
+    from lct_opt.analysis.robust import run_robust
+    from lct_opt.analysis.robust_spec import load_robust_spec
+    from lct_opt.io.progress import progress_bar
+    from lct_opt.model.params import load_model
+    from lct_opt.report.robust import write_robust_report
+
+    model = load_model(args.model)
+    spec = load_robust_spec(args.spec)
+    gains_files = args.gains or [None]
+    sources = []
+    for g in gains_files:
+        ctrls = args.controller or (None if g and str(g).endswith(".json") else spec.controllers)
+        sources += load_gain_sources(model, g, ctrls, args.hinf, args.force)
+    results = []
+    opts = _executor(args)
+    for src in sources:
+        n = args.samples or spec.samples
+        with progress_bar(
+            total=math.ceil(n / spec.batch), desc=src.label, unit="batch", disable=args.json
+        ) as bar:
+            results.append(
+                run_robust(
+                    src.setup,
+                    model,
+                    spec,
+                    label=src.label,
+                    n_samples=args.samples,
+                    executor=opts,
+                    progress=lambda d, t: bar.update(1),
+                )
+            )
+    lines = _robust_text(results)
+    files = []
+    if args.out:
+        files = [str(p) for p in write_robust_report(results, args.out)]
+        lines += ["wrote:"] + [f"  {f}" for f in files]
+    doc = {"results": [r.to_dict() for r in results], "files": files}
+    _emit(doc, args.json, "\n".join(lines))
+    return 0
+
+
+def cmd_analyze_report(args: argparse.Namespace) -> int:
+    """``lct-opt analyze report``: write the analysis results under a directory."""
+    from lct_opt.model.params import load_model
+
+    model = load_model(args.model)
+    files = write_analysis_results(
+        args.out,
+        model,
+        seeds=args.seeds,
+        gains=args.gains or (),
+        spec=args.spec,
+        n_samples=args.samples,
+        executor=_executor(args),
+        hinf=args.hinf,
+        force=args.force,
+    )
+    _emit(
+        {"files": [str(f) for f in files]},
+        args.json,
+        "wrote:\n" + "\n".join(f"  {f}" for f in files),
+    )
+    return 0
+
+
+# ------------------------------------------------------------------------------ parsers
+
+
+def _positive_int(text: str) -> int:
+    val = int(text)
+    if val < 1:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text}")
+    return val
+
+
+def _common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--model", default=None, help="model data file (default: shipped model)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--hinf", default=None, help="saved H-inf controller (JSON)")
+    p.add_argument("--force", action="store_true", help="load a gain set tuned on another model")
+
+
+def _executor_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--executor", default="serial", choices=EXECUTORS, help="where batches run (default serial)"
+    )
+    p.add_argument("--workers", type=int, default=0, help="worker processes (0: one per core)")
+    p.add_argument("--cluster", default=None, help="Dask scheduler address (tcp://host:8786)")
+
+
+def add_analysis_commands(subparsers) -> None:
+    """Add ``analyze {rms,freq,report}`` and ``robust`` to an argparse subparsers object.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        From ``parser.add_subparsers(...)`` in ``lct_opt.cli.main.build_parser``; every parser
+        sets ``func`` to its handler, as the other subcommands do.
+    """
+    an = subparsers.add_parser("analyze", help="exact stationary RMS, frequency views, reports")
+    asub = an.add_subparsers(dest="analysis", required=True)
+
+    p = asub.add_parser("rms", help="exact stationary RMS, split into bias and fluctuation")
+    _common(p)
+    p.add_argument(
+        "--gains", default=None, help="gain set: TOML (default tuning/default_gains.toml) or JSON"
+    )
+    p.add_argument(
+        "--controller",
+        action="append",
+        choices=CONTROLLER_NAMES,
+        default=None,
+        help="controller (repeatable; default: all four, or the JSON gain set's)",
+    )
+    p.add_argument("--scenario", default=None, help="scenario name, file, or 'all' (v15-a6)")
+    p.add_argument(
+        "--torque",
+        default="linear",
+        choices=("linear", "quadratic"),
+        help="torque model: linearised about the mean, or with the dv^2 term",
+    )
+    p.set_defaults(func=cmd_analyze_rms)
+
+    p = asub.add_parser("freq", help="S, T, T_d -> e, margins and DOB bandwidth")
+    _common(p)
+    p.add_argument("--gains", default=None, help="gain set: TOML or JSON")
+    p.add_argument("--controller", action="append", choices=CONTROLLER_NAMES, default=None)
+    p.add_argument("--dt", type=float, default=1e-3, help="loop step, s")
+    p.add_argument("--out", default=None, help="write the Bode figure and margins table here")
+    p.set_defaults(func=cmd_analyze_freq)
+
+    p = asub.add_parser("report", help="write the analysis results under a directory")
+    _common(p)
+    _executor_args(p)
+    p.add_argument("--out", required=True, help="output directory")
+    p.add_argument(
+        "--seeds", type=_positive_int, default=64, help="wind seeds per exact-vs-MC cell"
+    )
+    p.add_argument(
+        "--gains",
+        action="append",
+        default=None,
+        help="gain set to compare against the defaults (repeatable)",
+    )
+    p.add_argument("--spec", default=None, help="robustness spec (default tuning/robust.toml)")
+    p.add_argument(
+        "--samples", type=_positive_int, default=None, help="plants (default: the spec's)"
+    )
+    p.set_defaults(func=cmd_analyze_report)
+
+    p = subparsers.add_parser("robust", help="plant Monte Carlo: stability, RMS distribution")
+    _common(p)
+    _executor_args(p)
+    p.add_argument(
+        "--gains",
+        action="append",
+        default=None,
+        help="gain set, TOML or JSON (repeatable; default tuning/default_gains.toml)",
+    )
+    p.add_argument(
+        "--controller",
+        action="append",
+        choices=CONTROLLER_NAMES,
+        default=None,
+        help="controllers for TOML gain sets (default: the spec's)",
+    )
+    p.add_argument("--spec", default=None, help="robustness spec (default tuning/robust.toml)")
+    p.add_argument(
+        "--samples", type=_positive_int, default=None, help="plants (default: the spec's)"
+    )
+    p.add_argument("--out", default=None, help="write the Markdown/CSV/PNG report here")
+    p.set_defaults(func=cmd_robust)

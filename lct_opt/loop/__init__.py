@@ -1,0 +1,1 @@
+"""The closed loop: its structure, symbolic step, compiled horizon, simulator and linear views."""

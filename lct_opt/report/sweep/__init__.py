@@ -1,0 +1,1 @@
+"""The sweep report, one module per part: grids, headline, figures, tables, the page."""

@@ -1,0 +1,213 @@
+"""The paper's experiment (§4): four controllers x nine wind cases x seeds, and the claims.
+
+Owns running the grid and judging the paper's qualitative claims against it. Tables and
+figures are made from its saved output by lct_opt.report.compare.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from lct_opt.controllers.gains import GainSet
+from lct_opt.loop.runs import simulate
+from lct_opt.loop.setup import ControllerSetup, setup_controller
+from lct_opt.loop.simulator import SimOptions
+from lct_opt.loop.structure import CONTROLLER_NAMES
+from lct_opt.model.params import ModelData
+from lct_opt.model.scenario import Scenario, list_scenarios, load_scenario
+
+REQUIREMENT = 3.0
+"""Pointing requirement, arcsec RMS (seed §1)."""
+
+
+@dataclass(frozen=True)
+class CellResult:
+    """RMS of one controller on one scenario over the seeds.
+
+    Attributes
+    ----------
+    scenario, controller : str
+    rms_arcsec : list of float
+        Per seed, arcsec (NaN where diverged).
+    diverged : list of bool
+    """
+
+    scenario: str
+    controller: str
+    rms_arcsec: list[float]
+    diverged: list[bool]
+
+    @property
+    def mean(self) -> float:
+        return float(np.mean(self.rms_arcsec)) if not any(self.diverged) else float("nan")
+
+    @property
+    def spread(self) -> float:
+        """Sample standard deviation over seeds, arcsec (0 for one seed)."""
+        if any(self.diverged) or len(self.rms_arcsec) < 2:
+            return 0.0 if not any(self.diverged) else float("nan")
+        return float(np.std(self.rms_arcsec, ddof=1))
+
+
+@dataclass(frozen=True)
+class ComparisonResult:
+    """The whole grid.
+
+    Attributes
+    ----------
+    cells : dict
+        (scenario, controller) to CellResult.
+    scenarios : list of str
+    controllers : list of str
+    seeds : list of int
+    wall_s : float
+        Time for the grid, s.
+    provenance : dict
+    """
+
+    cells: dict[tuple[str, str], CellResult]
+    scenarios: list[str]
+    controllers: list[str]
+    seeds: list[int]
+    wall_s: float
+    provenance: dict = field(default_factory=dict)
+
+    def mean(self, scenario: str, controller: str) -> float:
+        return self.cells[(scenario, controller)].mean
+
+    def reduction_vs_p(self, scenario: str, controller: str) -> float:
+        """Percentage reduction of mean RMS relative to P."""
+        p = self.mean(scenario, "p")
+        return 100.0 * (1.0 - self.mean(scenario, controller) / p)
+
+    def to_dict(self) -> dict:
+        return {
+            "scenarios": self.scenarios,
+            "controllers": self.controllers,
+            "seeds": self.seeds,
+            "wall_s": self.wall_s,
+            "provenance": self.provenance,
+            "cells": [
+                {
+                    "scenario": c.scenario,
+                    "controller": c.controller,
+                    "rms_arcsec": c.rms_arcsec,
+                    "diverged": c.diverged,
+                    "mean": c.mean,
+                    "spread": c.spread,
+                }
+                for c in self.cells.values()
+            ],
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict) -> ComparisonResult:
+        cells = {
+            (c["scenario"], c["controller"]): CellResult(
+                c["scenario"],
+                c["controller"],
+                [float(x) for x in c["rms_arcsec"]],
+                list(c["diverged"]),
+            )
+            for c in d["cells"]
+        }
+        return cls(
+            cells,
+            d["scenarios"],
+            d["controllers"],
+            d["seeds"],
+            d["wall_s"],
+            d.get("provenance", {}),
+        )
+
+
+def run_comparison(
+    model: ModelData,
+    gains: GainSet | dict[str, GainSet] | None = None,
+    seeds: list[int] | None = None,
+    scenarios: list[Scenario] | None = None,
+    controllers: tuple[str, ...] = CONTROLLER_NAMES,
+    hinf=None,
+    progress=None,
+    sampling=None,
+) -> ComparisonResult:
+    """Run every controller on every scenario for every seed.
+
+    Parameters
+    ----------
+    model : ModelData
+    gains : GainSet or dict, optional
+        One gain set for all, or a dict keyed by (scenario, controller) or scenario name.
+    seeds : list of int
+        Run seeds (default [0]).
+    scenarios : list of Scenario, optional
+        Default: the nine shipped cases.
+    controllers : tuple of str
+    hinf : optional
+        H-inf controller (see :func:`lct_opt.loop.setup.load_hinf`).
+    progress : callable, optional
+        Called with (done, total) after each cell.
+    sampling : Sampling, optional
+        Controller rate and sensors (ideal by default).
+    """
+    seeds = [0] if seeds is None else list(seeds)
+    scs = scenarios or [load_scenario(n) for n in list_scenarios()]
+    opts = SimOptions(keep_traces=False)
+    t0 = time.perf_counter()
+    cells: dict[tuple[str, str], CellResult] = {}
+    total = len(scs) * len(controllers)
+    done = 0
+    setups: dict[tuple[str, str], ControllerSetup] = {}
+    for sc in scs:
+        for ctrl in controllers:
+            g = gains_for(gains, sc.name, ctrl)
+            key = (sc.name, ctrl)
+            setups[key] = setup_controller(ctrl, g, hinf, sampling)
+            res = simulate(setups[key], sc, model, seeds, options=opts)
+            cells[key] = CellResult(
+                sc.name, ctrl, [s.rms_arcsec for s in res.scores], [s.diverged for s in res.scores]
+            )
+            done += 1
+            if progress is not None:
+                progress(done, total)
+    wall = time.perf_counter() - t0
+    prov = {
+        "model_hash": model.hash,
+        "seeds": seeds,
+        "scenario_hashes": {sc.name: sc.hash for sc in scs},
+    }
+    return ComparisonResult(cells, [s.name for s in scs], list(controllers), seeds, wall, prov)
+
+
+def gains_for(gains, scenario: str, controller: str) -> GainSet:
+    """The gain set for one cell: ``gains`` is one GainSet, or a dict keyed by
+    (scenario, controller) or by scenario, falling back to the default gain set."""
+    if isinstance(gains, dict):
+        if (scenario, controller) in gains:
+            return gains[(scenario, controller)]
+        return gains.get(scenario, GainSet())
+    return gains or GainSet()
+
+
+def tuned_gains(dirs: list, model: ModelData, base: GainSet) -> tuple[dict, list[str]]:
+    """Index the JSON gain sets in ``dirs`` by (scenario, controller).
+
+    Cells without a tuned set keep ``base``. Returns the dict and the files used.
+    """
+    from pathlib import Path
+
+    from lct_opt.tuning.gainfile import load_gainset
+
+    out: dict = {}
+    used = []
+    for d in dirs:
+        for f in sorted(Path(d).glob("*.json")):
+            gs = load_gainset(f, model)
+            if len(gs.doc["scenarios"]) != 1:
+                continue  # robust sets span all winds
+            out[(gs.doc["scenarios"][0], gs.controller)] = gs.gains
+            used.append(str(f))
+    return out, used

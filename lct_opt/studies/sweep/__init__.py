@@ -1,0 +1,1 @@
+"""Envelope sweeps: spec, planning, batches, results document and the run itself."""

@@ -1,0 +1,207 @@
+"""Running a sweep: plan, cache, batches on an executor, results document, progress.
+
+Owns the orchestration of :func:`run_sweep` and the per-cell cache under ``<out>/cache/``.
+Must not plot or format (that is :mod:`lct_opt.report.sweep`) and must not import Dask.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+from lct_opt.io.atomic import atomic_write_json
+from lct_opt.loop.simulator import Simulator
+from lct_opt.loop.structure import LoopStructure
+from lct_opt.model.params import load_model
+from lct_opt.model.scenario import Scenario
+from lct_opt.parallel.executors import Executor, ExecutorOptions, make_executor
+from lct_opt.studies.sweep.batch import BATCH_RUNS, BatchTask, make_batches, run_batch
+from lct_opt.studies.sweep.keys import SIM_OPTIONS
+from lct_opt.studies.sweep.plan import _Planned, plan_cells
+from lct_opt.studies.sweep.results import (
+    SweepProgress,
+    SweepResult,
+    SweepStats,
+    _cell_result,
+    _document,
+)
+from lct_opt.studies.sweep.spec import SweepSpec
+
+# ------------------------------------------------------------------------------ driver
+
+
+@dataclass(frozen=True)
+class SweepOptions:
+    """How to run a sweep.
+
+    Attributes
+    ----------
+    executor : ExecutorOptions
+        Serial, local process pool (default) or Dask.
+    batch_runs : int
+        Target closed-loop runs per task (:data:`BATCH_RUNS`).
+    warm_up : bool
+        Compile (or load) each loop structure in this process before dispatch, so that
+        workers load the cached shared object instead of all compiling it at once.
+    """
+
+    executor: ExecutorOptions = ExecutorOptions()
+    batch_runs: int = BATCH_RUNS
+    warm_up: bool = True
+
+    def __post_init__(self) -> None:
+        if self.batch_runs < 1:
+            raise ValueError("batch_runs must be >= 1 run per task")
+
+
+def _read_cache(path: Path, key: str) -> dict | None:
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError):
+        return None
+    if not isinstance(doc, dict) or doc.get("key") != key or "result" not in doc:
+        return None
+    return doc["result"]
+
+
+def run_sweep(
+    spec: SweepSpec,
+    out: str | Path,
+    options: SweepOptions | None = None,
+    progress: Callable[[SweepProgress], None] | None = None,
+    executor: Executor | None = None,
+) -> SweepResult:
+    """Run a sweep: read cached cells, compute the rest in batches, write the results.
+
+    Parameters
+    ----------
+    spec : SweepSpec
+    out : str or Path
+        Output folder: ``cache/<key>.json`` per cell, ``results.json`` (all cells with
+        provenance, deterministic) and ``run.json`` (timings), all written atomically.
+    options : SweepOptions, optional
+    progress : callable, optional
+        Called with a :class:`SweepProgress` after the cache scan and after each task. An
+        exception it raises stops the sweep; the cells finished so far stay cached.
+    executor : Executor, optional
+        An executor to use instead of making one from ``options.executor`` (left open).
+
+    Returns
+    -------
+    SweepResult
+
+    Raises
+    ------
+    ConfigError
+        A gain source is missing or does not fit its entry (names the spec field).
+    lct_opt.parallel.executors.MissingExtraError
+        The Dask executor was asked for without the ``dask`` extra installed.
+    """
+    options = options or SweepOptions()
+    out = Path(out)
+    cache = out / "cache"
+    t0 = time.perf_counter()
+    model = load_model(spec.model_file) if spec.model_file is not None else load_model()
+    planned = plan_cells(spec, model)
+    multiplicity: dict[str, int] = {}
+    for p in planned:
+        multiplicity[p.key] = multiplicity.get(p.key, 0) + 1
+    results: dict[str, dict] = {}
+    todo: list[_Planned] = []
+    seen: set[str] = set()
+    for p in planned:
+        if p.key in results or p.key in seen:
+            continue
+        r = _read_cache(cache / f"{p.key}.json", p.key)
+        if r is None:
+            todo.append(p)
+            seen.add(p.key)
+        else:
+            results[p.key] = r
+    n_total = len(planned)
+    n_cached = sum(1 for p in planned if p.key in results)
+    kind = executor.kind if executor is not None else options.executor.kind
+    workers = 1 if kind == "serial" else options.executor.n_workers
+    batches = make_batches(todo, model, options.batch_runs, workers)
+    runs_todo = sum(len(p.cell.seeds) for p in todo)
+    n_computed = 0
+    runs_done = 0
+    compute_s = 0.0
+    cpu_s = 0.0
+    t_start = [time.perf_counter()]
+
+    def report(done_batches: int) -> None:
+        if progress is None:
+            return
+        el = time.perf_counter() - t_start[0]
+        eta = None if runs_done == 0 else el / runs_done * (runs_todo - runs_done)
+        progress(
+            SweepProgress(
+                n_cached + n_computed,
+                n_total,
+                n_cached,
+                n_computed,
+                done_batches,
+                len(batches),
+                el,
+                eta,
+            )
+        )
+
+    report(0)
+    if batches:
+        if options.warm_up:
+            _warm_up([b for b, _ in batches], spec.base)
+            t_start[0] = time.perf_counter()  # the ETA counts simulation, not compilation
+        own = executor is None
+        ex = executor if executor is not None else make_executor(options.executor)
+        try:
+            for i, outcome in enumerate(ex.imap(run_batch, [b for b, _ in batches])):
+                chunk = batches[i][1]
+                for p, r in zip(chunk, outcome.results, strict=True):
+                    atomic_write_json(
+                        cache / f"{p.key}.json",
+                        {"key": p.key, "definition": p.definition, "result": r},
+                    )
+                    results[p.key] = r
+                    n_computed += multiplicity[p.key]
+                    runs_done += len(p.cell.seeds)
+                compute_s += outcome.compute_s
+                cpu_s += outcome.cpu_s
+                report(i + 1)
+        finally:
+            if own:
+                ex.close()
+    cells = [_cell_result(p, results[p.key]) for p in planned]
+    doc, gain_sets, prov = _document(spec, model, planned, cells)
+    atomic_write_json(out / "results.json", doc)
+    stats = SweepStats(
+        cells_total=n_total,
+        cells_cached=n_cached,
+        cells_computed=n_computed,
+        runs_computed=runs_done,
+        batches=len(batches),
+        batch_runs=options.batch_runs,
+        executor=kind,
+        workers=workers,
+        wall_s=time.perf_counter() - t0,
+        compute_s=compute_s,
+        cpu_s=cpu_s,
+    )
+    atomic_write_json(out / "run.json", {"stats": asdict(stats), "pid": os.getpid()})
+    return SweepResult(spec, tuple(cells), gain_sets, prov, stats, out, doc)
+
+
+def _warm_up(tasks: Sequence[BatchTask], base: Scenario) -> None:
+    """Compile or load each loop structure once here (workers then load the cached object)."""
+    done: set[str] = set()
+    for t in tasks:
+        nk = t.hinf.A.shape[0] if t.hinf is not None else 1
+        st = LoopStructure.for_controller(t.controller, nk=nk)
+        if st.key not in done:
+            Simulator(st, base.dt, base.n_steps, SIM_OPTIONS)
+            done.add(st.key)

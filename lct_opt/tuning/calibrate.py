@@ -1,0 +1,240 @@
+"""Calibration of the unknown wind constants (k_T, L_u) to the paper's published RMS.
+
+Owns the fit and the overlay file it writes. The paper's mathematical-model RMS for
+H-inf+LQR-DOB is 1.9860 arcsec at (15, 6) and 7.8560 arcsec at (20, 10) (seed §4.2 B).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import scipy.optimize
+
+from lct_opt.controllers.gains import GainSet
+from lct_opt.io.atomic import atomic_write_text
+from lct_opt.loop.runs import simulate
+from lct_opt.loop.setup import setup_controller
+from lct_opt.loop.simulator import SimOptions
+from lct_opt.model.params import DEFAULT_CALIBRATION_FILE, ModelData
+from lct_opt.model.scenario import load_scenario
+
+PAPER_TARGETS = {"v15-a6": 1.9860, "v20-a10": 7.8560}
+"""Published mathematical-model RMS of H-inf+LQR-DOB, arcsec (seed §4.2 B, Table 5)."""
+
+PAPER_LAMBDA = {"v15-a6": 0.002, "v20-a10": 0.003}
+"""DOB filter time constants of the paper's mathematical model for those cases, s (seed §4.2
+B: "change lambda from 0.002 to 0.01 ... from 0.003 to 0.02")."""
+
+
+@dataclass(frozen=True)
+class CalibrationResult:
+    """Fitted wind constants.
+
+    Attributes
+    ----------
+    k_T : float
+        Calibrated wind-to-torque factor, N m s^2/m^2.
+    L_u : float
+        Calibrated Davenport length scale, m.
+    k_T_physical, L_u_physical : float
+        The model file's values, same units.
+    targets, achieved : dict
+        Scenario to RMS, arcsec.
+    residual : float
+        Max |achieved/target - 1| over the targets.
+    controller : str
+    seeds : list of int
+    converged : bool
+        Whether both targets were met to 0.1 %.
+    wall_s : float
+    gains : dict
+        Gain set used per target case (tuned inside the fit when asked).
+    """
+
+    k_T: float
+    L_u: float
+    k_T_physical: float
+    L_u_physical: float
+    targets: dict[str, float]
+    achieved: dict[str, float]
+    residual: float
+    controller: str
+    seeds: list[int]
+    converged: bool
+    wall_s: float
+    gains: dict = dataclasses.field(default_factory=dict)
+
+    def to_toml(self, model: ModelData) -> str:
+        ach = ", ".join(f'"{k}" = {v:.6f}' for k, v in self.achieved.items())
+        tgt = ", ".join(f'"{k}" = {v:.4f}' for k, v in self.targets.items())
+        return (
+            "# Calibrated wind constants, written by `lct-opt calibrate`. Delete this file to\n"
+            "# return to the physical constants of lct_azimuth.toml.\n\n"
+            "[calibrated]\n"
+            f"k_T = {self.k_T!r}   # N m s^2/m^2 (physical {self.k_T_physical:.6g})\n"
+            f"L_u = {self.L_u!r}   # m (physical {self.L_u_physical:.6g})\n\n"
+            "[provenance]\n"
+            f"method = \"k_T and L_u fitted so that {self.controller} reproduces the paper's "
+            'mathematical-model RMS (seed §4.2 B)"\n'
+            f'controller = "{self.controller}"\n'
+            f"seeds = {self.seeds}\n"
+            f"targets_arcsec = {{ {tgt} }}\n"
+            f"achieved_arcsec = {{ {ach} }}\n"
+            f"max_relative_residual = {self.residual:.3e}\n"
+            f"converged = {'true' if self.converged else 'false'}   # both targets within 0.1 %\n"
+            f'base_model_hash = "{model.hash}"\n'
+            + "".join(
+                f"\n[provenance.gains.{n!r}]\n".replace("'", '"')
+                + "".join(f"{k} = {_toml_value(v)}\n" for k, v in g.items() if v is not None)
+                for n, g in self.gains.items()
+            )
+        )
+
+
+def _toml_value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return f'"{v}"'
+    return repr(float(v))
+
+
+def _rms(
+    model: ModelData,
+    k_T: float,
+    L_u: float,
+    controller: str,
+    gains: GainSet | dict[str, GainSet],
+    seeds: list[int],
+    hinf,
+) -> dict[str, float]:
+    wind = dataclasses.replace(model.wind, k_T_override=k_T, L_u=L_u)
+    m = model.replace(wind=wind)
+    out = {}
+    for name in PAPER_TARGETS:
+        g = gains.get(name, GainSet()) if isinstance(gains, dict) else gains
+        setup = setup_controller(controller, g, hinf)
+        res = simulate(setup, load_scenario(name), m, seeds, options=SimOptions(keep_traces=False))
+        if any(s.diverged for s in res.scores):
+            raise RuntimeError(f"{controller} diverged on {name} during calibration")
+        out[name] = float(np.mean([s.rms_arcsec for s in res.scores]))
+    return out
+
+
+def _fit_constants(
+    model: ModelData,
+    controller: str,
+    gains: dict[str, GainSet],
+    seeds: list[int],
+    hinf,
+    k0: float,
+    L0: float,
+    L_u_range: tuple[float, float],
+) -> tuple[float, float, dict[str, float]]:
+    """Least squares on log(achieved/target) over (log k_T, log L_u), within bounds."""
+    names = list(PAPER_TARGETS)
+    targets = np.array([PAPER_TARGETS[n] for n in names])
+
+    def resid(z: np.ndarray) -> np.ndarray:
+        try:
+            r = _rms(model, math.exp(z[0]), math.exp(z[1]), controller, gains, seeds, hinf)
+        except RuntimeError:
+            return np.full(len(names), 10.0)
+        return np.log(np.array([r[n] for n in names]) / targets)
+
+    # Start: level from k_T (RMS scales with k_T in the linear regime) at the given L_u.
+    r0 = _rms(model, k0, L0, controller, gains, seeds, hinf)
+    level = float(np.mean(np.log(np.array([r0[n] for n in names]) / targets)))
+    z0 = np.array([math.log(k0) - level, math.log(L0)])
+    lo = [math.log(k0) - math.log(1e3), math.log(L_u_range[0])]
+    hi = [math.log(k0) + math.log(1e3), math.log(L_u_range[1])]
+    z0 = np.clip(z0, np.array(lo) + 1e-9, np.array(hi) - 1e-9)
+    sol = scipy.optimize.least_squares(
+        resid, z0, bounds=(lo, hi), diff_step=1e-3, xtol=1e-10, ftol=1e-10, max_nfev=60
+    )
+    k_T, L_u = math.exp(sol.x[0]), math.exp(sol.x[1])
+    return k_T, L_u, _rms(model, k_T, L_u, controller, gains, seeds, hinf)
+
+
+def calibrate(
+    model: ModelData,
+    controller: str = "hinf+lqrdob",
+    gains: GainSet | None = None,
+    seeds: list[int] | None = None,
+    hinf=None,
+    L_u_range: tuple[float, float] = (100.0, 5000.0),
+    gains_per_scenario: dict[str, GainSet] | None = None,
+    tune_spec=None,
+    rounds: int = 2,
+) -> CalibrationResult:
+    """Fit k_T and L_u to the paper's two published RMS values.
+
+    A bounded least-squares fit of log(RMS/target) at both cases over (log k_T, log L_u);
+    in the linear fine-tracking regime the level follows k_T and the ratio
+    RMS(20, 10)/RMS(15, 6) follows L_u, so the two are well separated. ``model`` must be
+    uncalibrated. Unless ``gains_per_scenario`` is given, each target case uses the base gain
+    set with the paper's own lambda for that case (:data:`PAPER_LAMBDA`). The L_u range is
+    that of the Davenport filter fit.
+
+    With ``tune_spec`` (a TuningSpec), the DOB-CPC parameters are tuned inside the fit, as
+    the paper tuned them case by case: each round tunes both target cases at the current
+    constants, then refits the constants with those gains.
+    """
+    t0 = time.perf_counter()
+    base = gains or GainSet()
+    per = (
+        {n: base.replace(lam=PAPER_LAMBDA[n]) for n in PAPER_TARGETS}
+        if gains_per_scenario is None
+        else dict(gains_per_scenario)
+    )
+    seeds = list(range(8)) if seeds is None else list(seeds)
+    k_T, L_u = model.wind.k_T_physical, model.wind.L_u
+    n_rounds = rounds if tune_spec is not None else 1
+    for _ in range(n_rounds):
+        if tune_spec is not None:
+            per = _tune_targets(model, k_T, L_u, per, tune_spec, hinf)
+        k_T, L_u, ach = _fit_constants(model, controller, per, seeds, hinf, k_T, L_u, L_u_range)
+    resid = max(abs(ach[n] / PAPER_TARGETS[n] - 1) for n in PAPER_TARGETS)
+    return CalibrationResult(
+        k_T,
+        L_u,
+        model.wind.k_T_physical,
+        model.wind.L_u,
+        dict(PAPER_TARGETS),
+        ach,
+        resid,
+        controller,
+        seeds,
+        resid < 1e-3,
+        time.perf_counter() - t0,
+        {n: g.as_dict() for n, g in per.items()},
+    )
+
+
+def _tune_targets(
+    model: ModelData, k_T: float, L_u: float, start: dict[str, GainSet], spec, hinf
+) -> dict[str, GainSet]:
+    from lct_opt.tuning.objective import TuningObjective
+    from lct_opt.tuning.optimizers import tune
+
+    wind = dataclasses.replace(model.wind, k_T_override=k_T, L_u=L_u)
+    m = model.replace(wind=wind)
+    out = {}
+    for name in PAPER_TARGETS:
+        sc = [load_scenario(name)]
+        obj = TuningObjective(spec, sc, m, start[name], hinf)
+        held = TuningObjective(spec, sc, m, start[name], hinf, seeds=spec.heldout_seeds)
+        out[name] = tune(obj, held).gains
+    return out
+
+
+def write_calibration(
+    result: CalibrationResult, model: ModelData, path: str | Path = DEFAULT_CALIBRATION_FILE
+) -> Path:
+    """Write the overlay that :func:`lct_opt.model.params.load_model` applies by default."""
+    return atomic_write_text(path, result.to_toml(model))

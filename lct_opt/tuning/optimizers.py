@@ -1,0 +1,411 @@
+"""Optimisers behind one interface: CMA-ES or differential evolution, IPOPT, and two-stage.
+
+Owns the search over the unit box, checkpoints and resume, and the TuneResult. Builds on
+lct_opt.tuning.objective for every number; reports use the exact (unsmoothed) switch only.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import pickle
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from lct_opt.controllers.gains import GainSet
+from lct_opt.tuning.checkpoint import Checkpoint
+from lct_opt.tuning.objective import TuningObjective
+from lct_opt.tuning.spec import MODEL_OBJECTIVES, TuningSpec
+
+ProgressFn = Callable[[dict], None]
+
+
+@dataclass(frozen=True)
+class TuneResult:
+    """Outcome of one tuning run.
+
+    Attributes
+    ----------
+    gains : GainSet
+        The tuned gain set.
+    scenarios : list of str
+    train_rms, heldout_rms : dict
+        Scenario to per-seed RMS (arcsec) of the tuned set, exact switch.
+    baseline_train_rms, baseline_heldout_rms : dict
+        The same for the base gain set.
+    objective, baseline_objective : float
+        Training objective, arcsec (tuned, base).
+    method : str
+    n_evals, n_grads : int
+        Exact evaluations and gradient evaluations.
+    stages : list of dict
+        What each stage did.
+    wall_s : float
+    """
+
+    gains: GainSet
+    scenarios: list[str]
+    train_rms: dict[str, list[float]]
+    heldout_rms: dict[str, list[float]]
+    baseline_train_rms: dict[str, list[float]]
+    baseline_heldout_rms: dict[str, list[float]]
+    objective: float
+    baseline_objective: float
+    method: str
+    n_evals: int
+    n_grads: int
+    stages: list[dict] = field(default_factory=list)
+    wall_s: float = 0.0
+
+    @staticmethod
+    def _mean(d: dict[str, list[float]], worst: bool = False) -> float:
+        vals = [float(np.mean(v)) for v in d.values()]
+        return float(np.max(vals) if worst else np.mean(vals))
+
+    @property
+    def heldout(self) -> float:
+        return self._mean(self.heldout_rms)
+
+    @property
+    def baseline_heldout(self) -> float:
+        return self._mean(self.baseline_heldout_rms)
+
+
+def _global_cma(
+    obj: TuningObjective,
+    spec: TuningSpec,
+    x0: np.ndarray,
+    ck: Checkpoint,
+    progress: ProgressFn | None,
+) -> tuple[np.ndarray, float, dict]:
+    import cma
+
+    opt = spec.optimizer
+    state = ck.load()
+    if state is not None and state.get("stage") == "global":
+        es = pickle.loads(state["es"])
+        np.random.set_state(state["np_state"])  # noqa: NPY002  (cma samples from it)
+        best_x, best_f, evals = state["best_x"], state["best_f"], state["evals"]
+    else:
+        opts = {
+            "bounds": [0.0, 1.0],
+            "seed": opt.seed,
+            "verbose": -9,
+            "maxfevals": opt.global_evals,
+            "tolx": 1e-4,
+            "tolfun": 1e-5,
+        }
+        if opt.popsize:
+            opts["popsize"] = opt.popsize
+        np.random.seed(opt.seed)  # noqa: NPY002  (cma draws from the global generator)
+        es = cma.CMAEvolutionStrategy(list(x0), opt.sigma0, opts)
+        f0 = obj.evaluate(x0).value
+        best_x, best_f, evals = x0.copy(), f0, 1
+    while not es.stop() and evals < opt.global_evals:
+        X = es.ask()
+        fs = [obj.evaluate(np.asarray(x)).value for x in X]
+        es.tell(X, fs)
+        evals += len(X)
+        k = int(np.argmin(fs))
+        if fs[k] < best_f:
+            best_x, best_f = np.asarray(X[k]).copy(), float(fs[k])
+        ck.save(
+            {
+                "stage": "global",
+                "es": pickle.dumps(es),
+                "np_state": np.random.get_state(),  # noqa: NPY002
+                "best_x": best_x,
+                "best_f": best_f,
+                "evals": evals,
+            }
+        )
+        if progress:
+            progress({"stage": "cma", "evals": evals, "best": best_f})
+    return best_x, best_f, {"stage": "cma", "evals": evals, "best": best_f}
+
+
+def _global_de(
+    obj: TuningObjective,
+    spec: TuningSpec,
+    x0: np.ndarray,
+    ck: Checkpoint,
+    progress: ProgressFn | None,
+) -> tuple[np.ndarray, float, dict]:
+    import scipy.optimize
+
+    opt = spec.optimizer
+    d = len(x0)
+    pop = max(opt.popsize or 10, 5)
+    maxiter = max(1, opt.global_evals // (pop * d) - 1)
+    best = {"f": math.inf, "x": x0.copy(), "evals": 0}
+
+    def f(x: np.ndarray) -> float:
+        v = obj.evaluate(x).value
+        best["evals"] += 1
+        if v < best["f"]:
+            best["f"], best["x"] = v, np.asarray(x).copy()
+            if progress:
+                progress({"stage": "de", "evals": best["evals"], "best": v})
+        return v
+
+    res = scipy.optimize.differential_evolution(
+        f,
+        [(0.0, 1.0)] * d,
+        popsize=pop,
+        maxiter=maxiter,
+        seed=opt.seed,
+        polish=False,
+        x0=x0,
+        tol=1e-6,
+        updating="immediate",
+    )
+    return (
+        np.asarray(res.x),
+        float(res.fun),
+        {"stage": "de", "evals": best["evals"], "best": float(res.fun)},
+    )
+
+
+class _VectorCallback(ca.Callback):
+    """CasADi view of the per-scenario smoothed objective, with its exact Jacobian."""
+
+    def __init__(self, name: str, fun, n: int, m: int, jac: bool = True) -> None:
+        ca.Callback.__init__(self)
+        self._fun, self._n, self._m, self._jac = fun, n, m, jac
+        self._jac_cb = None
+        self.construct(name, {})
+
+    def get_n_in(self) -> int:
+        return 1 if self._jac else 2
+
+    def get_n_out(self) -> int:
+        return 1
+
+    def get_sparsity_in(self, i: int) -> ca.Sparsity:
+        return ca.Sparsity.dense(self._n if i == 0 else self._m, 1)
+
+    def get_sparsity_out(self, i: int) -> ca.Sparsity:
+        return ca.Sparsity.dense(self._m, 1) if self._jac else ca.Sparsity.dense(self._m, self._n)
+
+    def eval(self, arg):
+        F, J = self._fun(np.array(arg[0]).ravel())
+        return [F if self._jac else J]
+
+    def has_jacobian(self) -> bool:
+        return self._jac
+
+    def get_jacobian(self, name, inames, onames, opts):
+        self._jac_cb = _VectorCallback(name, self._fun, self._n, self._m, jac=False)
+        return self._jac_cb
+
+
+SWITCH_PARAMS = ("delta_h",)
+"""Parameters that move the CSP switch time (held in an exact-switch polish)."""
+
+
+def _polish_ipopt(
+    obj: TuningObjective, spec: TuningSpec, x0: np.ndarray, progress: ProgressFn | None
+) -> tuple[np.ndarray, dict]:
+    """IPOPT on the smoothed objective with the exact gradient (L-BFGS Hessian).
+
+    Bounded by iterations and by a deterministic budget of objective evaluations (a line
+    search that meets diverging runs can otherwise call the objective many times per
+    iteration); on exhausting the budget the best point seen is returned.
+    """
+    opt = spec.optimizer
+    cache: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
+    seen = {"n": 0, "best_f": np.inf, "best_x": x0.copy()}
+    worst = spec.objective == "worst" and len(obj.scenarios) > 1
+    if opt.polish_switch == "exact":
+        # The switch time depends on delta_h (and the hysteresis) only: with the exact switch
+        # the objective is smooth in the other parameters, and delta_h stays where the global
+        # stage put it. A sigmoid of width 1e-9 deg is the exact switch to working precision.
+        free = np.array([p.name not in SWITCH_PARAMS for p in spec.params])
+        eps, rel = 1e-9, 1.0
+    else:
+        free = np.ones(len(spec.params), dtype=bool)
+        eps, rel = opt.smooth_eps, opt.smooth_rel
+    x_full = x0.copy()
+
+    def fun(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        key = v.tobytes()
+        if key not in cache:
+            if seen["n"] >= opt.ipopt_evals:
+                # Budget used: answer "cannot evaluate" at no cost, so IPOPT stops its line
+                # search; the best point seen is what the stage returns.
+                n_s = len(obj.scenarios)
+                return np.full(n_s, np.nan), np.zeros((n_s, int(free.sum())))
+            uc = x_full.copy()
+            uc[free] = np.clip(v, 0.0, 1.0)
+            F, J = obj.value_and_jacobian(uc, eps, rel)
+            J = J[:, free]
+            seen["n"] += 1
+            if not np.all(np.isfinite(F)):
+                F = np.full_like(F, np.nan)
+            else:
+                agg = float(np.max(F) if worst else np.mean(F))
+                if agg < seen["best_f"]:
+                    seen["best_f"], seen["best_x"] = agg, uc.copy()
+            cache.clear()
+            cache[key] = (F, J)
+            if progress:
+                progress({"stage": "ipopt", "grads": obj.n_grads, "smoothed": float(np.nanmean(F))})
+        return cache[key]
+
+    d, S = int(free.sum()), len(obj.scenarios)
+    if d == 0:
+        return x0, {
+            "stage": "ipopt",
+            "status": "nothing to polish",
+            "iterations": 0,
+            "gradient_evaluations": 0,
+            "smoothed_objective": float("nan"),
+        }
+    v0 = x0[free]
+    cb = _VectorCallback("lct_tune_obj", fun, d, S)
+    u = ca.MX.sym("u", d)
+    F = cb(u)
+    ipopt_opts = {
+        "ipopt.print_level": 0,
+        "print_time": False,
+        "show_eval_warnings": False,
+        "ipopt.sb": "yes",
+        "ipopt.hessian_approximation": "limited-memory",
+        "ipopt.max_iter": opt.ipopt_iter,
+        "ipopt.tol": 1e-8,
+        "ipopt.acceptable_tol": 1e-5,
+    }
+    status, iters = "Solve_Succeeded", None
+    try:
+        if worst:
+            t = ca.MX.sym("t")
+            nlp = {"x": ca.vertcat(u, t), "f": t, "g": F - t}
+            f0 = fun(v0)[0]
+            solver = ca.nlpsol("lct_polish", "ipopt", nlp, ipopt_opts)
+            solver(
+                x0=np.r_[v0, np.nanmax(f0)],
+                lbx=np.r_[np.zeros(d), -np.inf],
+                ubx=np.r_[np.ones(d), np.inf],
+                ubg=0.0,
+            )
+        else:
+            solver = ca.nlpsol("lct_polish", "ipopt", {"x": u, "f": ca.sum1(F) / S}, ipopt_opts)
+            solver(x0=v0, lbx=0.0, ubx=1.0)
+        stats = solver.stats()
+        status, iters = stats.get("return_status"), stats.get("iter_count")
+    except RuntimeError as exc:
+        if seen["n"] < opt.ipopt_evals:
+            raise
+        status = f"evaluation budget ({opt.ipopt_evals}) used: {type(exc).__name__}"
+    return seen["best_x"], {
+        "stage": "ipopt",
+        "switch": opt.polish_switch,
+        "polished": [p.name for p, f in zip(spec.params, free, strict=True) if f],
+        "status": status,
+        "iterations": iters,
+        "gradient_evaluations": int(seen["n"]),
+        "smoothed_objective": float(seen["best_f"]),
+    }
+
+
+def run_key(spec: TuningSpec, obj: TuningObjective) -> str:
+    """Identity of a run for its checkpoint: spec, model, scenarios, base gains."""
+    h = hashlib.sha256()
+    h.update(spec.hash.encode())
+    h.update(obj.model.hash.encode())
+    for sc in obj.scenarios:
+        h.update(sc.hash.encode())
+    h.update(repr(obj.base.as_dict()).encode())
+    return h.hexdigest()
+
+
+def tune(
+    obj: TuningObjective,
+    heldout: TuningObjective,
+    checkpoint: Path | None = None,
+    resume: bool = False,
+    progress: ProgressFn | None = None,
+) -> TuneResult:
+    """Run the spec's optimiser on ``obj`` and score the result on ``heldout``.
+
+    Parameters
+    ----------
+    obj : TuningObjective
+        On the training seeds.
+    heldout : TuningObjective
+        The same problem on the held-out seeds (scoring only).
+    checkpoint : Path, optional
+        Where to keep resumable state.
+    resume : bool
+        Continue from the checkpoint if it matches this run; otherwise start afresh.
+    """
+    t0 = time.perf_counter()
+    spec = obj.spec
+    ck = Checkpoint(checkpoint, run_key(spec, obj))
+    if not resume:
+        ck.clear()
+    state = ck.load() if resume else None
+    x0 = obj.start()
+    stages: list[dict] = []
+    method = spec.optimizer.method
+    x_best, f_best = x0, obj.evaluate(x0).value
+    if state is not None and state.get("stage") == "polish":
+        x_best, f_best = state["best_x"], state["best_f"]
+        stages = state["stages"]
+    elif method in ("two-stage", "cma", "de"):
+        # CMA-ES needs two dimensions at least; one parameter goes to differential evolution.
+        glob = _global_de if (method == "de" or len(x0) < 2) else _global_cma
+        xg, fg, info = glob(obj, spec, x0, ck, progress)
+        stages.append(info)
+        if fg < f_best:
+            x_best, f_best = xg, fg
+        ck.save({"stage": "polish", "best_x": x_best, "best_f": f_best, "stages": stages})
+    if method in ("two-stage", "ipopt") and spec.objective in MODEL_OBJECTIVES:
+        stages.append(
+            {
+                "stage": "ipopt",
+                "status": f"skipped: the {spec.objective} objective "
+                "has no compiled gradient; the global stage's best is kept",
+            }
+        )
+    elif method in ("two-stage", "ipopt"):
+        xp, info = _polish_ipopt(obj, spec, x_best, progress)
+        fp = obj.evaluate(xp).value
+        info["exact_objective"] = fp
+        info["kept"] = bool(fp < f_best)
+        stages.append(info)
+        if fp < f_best:
+            x_best, f_best = xp, fp
+    gains = obj.gains(x_best)
+    base = obj.base
+    names = [sc.name for sc in obj.scenarios]
+
+    def per(o: TuningObjective, g: GainSet) -> tuple[dict[str, list[float]], float]:
+        ev = o.evaluate_gains(g, simulated=True)
+        return {n: [float(v) for v in ev.per_seed[i]] for i, n in enumerate(names)}, ev.value
+
+    tr, ftr = per(obj, gains)
+    btr, fb = per(obj, base)
+    ho, _ = per(heldout, gains)
+    bho, _ = per(heldout, base)
+    ck.clear()
+    return TuneResult(
+        gains,
+        names,
+        tr,
+        ho,
+        btr,
+        bho,
+        ftr,
+        fb,
+        method,
+        obj.n_evals,
+        obj.n_grads,
+        stages,
+        time.perf_counter() - t0,
+    )
