@@ -3,8 +3,8 @@
 Reimplements, from the equations of the model spec and the controller docstrings, the
 discretisation, every controller block and the per-step closed loop, in plain Python loops.
 It takes only the continuous plant matrices from :mod:`lct_opt.model.plant` and the parameter type
-from :mod:`lct_opt.model.params`; it must not import the closed-loop assembly, the controllers or the
-simulator it is used to check.
+from :mod:`lct_opt.model.params`; it must not import the closed-loop assembly, the controllers or
+the simulator it is used to check.
 
 Conventions (the same as the simulator's): the state x_k is the state at t_k = k dt; the
 command u_k is computed from the measurements of x_k; the wind torque T_d[k] is held over

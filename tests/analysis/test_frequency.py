@@ -1,4 +1,4 @@
-"""Tests of lct_opt.analysis.frequency: margins against python-control, loop identities, DOB bandwidth.
+"""Frequency views of the loop: margins against python-control, loop identities, DOB bandwidth.
 
 References: python-control 0.10.2 (``control.stability_margins`` on a ``control.frd`` of the
 same discrete loop, which python-control builds and evaluates from the matrices itself); the

@@ -1,4 +1,4 @@
-"""Tests of lct_opt.model.wind: spectrum, fit, discretisation, Eq. 35 scaling, determinism, replay."""
+"""The wind model: spectrum, fit, discretisation, Eq. 35 scaling, determinism, replay."""
 
 from __future__ import annotations
 

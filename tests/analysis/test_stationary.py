@@ -1,4 +1,4 @@
-"""Tests of lct_opt.analysis.stationary: the exact stationary RMS against analytic truth, an independent
+"""The exact stationary RMS against analytic truth, an independent
 frequency-domain integral and long Monte Carlo simulations of the same linear regime.
 
 Reference values name their source: a hand formula in a comment, the model spec
@@ -116,8 +116,8 @@ def test_torque_moments_through_a_one_step_delay(model):
 
 
 def test_scale_is_the_wind_modules_expected_scale(model):
-    # The simulator's wind for gust_scaling = "expected" (lct_opt.model.wind.realization.realize) uses the same
-    # scale as the stationary analysis, to the last bit.
+    # The simulator's wind for gust_scaling = "expected" (lct_opt.model.wind.realize) uses
+    # the same scale as the stationary analysis, to the last bit.
     sc = dataclasses.replace(load_scenario("v10-a6"), gust_scaling="expected")
     assert sampled_wind(sc, model.wind).scale == wind.realize(sc, model.wind, 0).scale
 

@@ -1,4 +1,4 @@
-"""Tests of lct_opt.analysis.robust and lct_opt.analysis.robust_spec: sampling, the 9-state true plant (in the
+"""The robustness Monte Carlo and its spec: sampling, the 9-state true plant (in the
 linear path and in the compiled simulator), the zero-spread identity with the nominal result,
 determinism across executors, the spec errors.
 

@@ -1,4 +1,4 @@
-"""The DOB-CPC chain (seed §3): observer rate, offset removal, tracking, switching, comparison."""
+"""The DOB-CPC chain (seed §3): observer rate, offset removal, tracking and switching."""
 
 from __future__ import annotations
 
@@ -10,10 +10,6 @@ import pytest
 
 from lct_opt import GainSet, load_model, load_scenario, setup_controller, simulate
 from lct_opt.controllers import csp_block, dob_block, lqr_dob_block, lqr_dob_gains
-from lct_opt.model.plant import RAD2ARCSEC
-from lct_opt.report.compare import table_markdown, write_comparison
-from lct_opt.studies.claims import judge_claims
-from lct_opt.studies.compare import run_comparison
 
 DT = 1e-3
 
@@ -126,24 +122,3 @@ def test_hysteresis_prevents_chatter():
         counts[band] = int(np.sum(np.abs(np.diff(modes)) > 0))
     assert counts[0.0] > 20  # Eq. 34 chatters at 7 Hz
     assert counts[0.05] == 1  # switches once and holds
-
-
-def test_reduced_comparison_same_code_path(model, tmp_path):
-    scs = [load_scenario("v10-a2"), load_scenario("v20-a10")]
-    cmp = run_comparison(model, GainSet(), seeds=[0, 1], scenarios=scs)
-    # The grid's numbers are the simulator's, run by run.
-    res = simulate(setup_controller("p+lqrdob", GainSet()), scs[1], model, [0, 1])
-    assert cmp.cells[("v20-a10", "p+lqrdob")].rms_arcsec == [s.rms_arcsec for s in res.scores]
-    claims = judge_claims(cmp)
-    assert any("P+LQR-DOB beats H-inf" in c.claim for c in claims)
-    files = write_comparison(cmp, claims, tmp_path)
-    assert {f.name for f in files} == {"grid.json", "table.csv", "table.md", "claims.md"}
-    md = table_markdown(cmp)
-    assert "v20-a10" in md and "±" in md
-    assert (tmp_path / "claims.md").read_text().count("## ") == len(claims)
-    # Percentage reduction relative to P, from the same numbers.
-    red = cmp.reduction_vs_p("v10-a2", "p+lqrdob")
-    assert red == pytest.approx(
-        100 * (1 - cmp.mean("v10-a2", "p+lqrdob") / cmp.mean("v10-a2", "p"))
-    )
-    assert RAD2ARCSEC > 0

@@ -1,4 +1,4 @@
-"""Tests of lct_opt.loop.simulator: the compiled simulator against the NumPy reference and hand truth.
+"""The compiled simulator against the NumPy reference and hand truth.
 
 The reference (tests/reference.py) reimplements the loops from their equations in plain NumPy.
 Every other reference value names its source: the seed paper (seed Eq. N), the model spec
