@@ -10,12 +10,13 @@ from importlib.metadata import PackageNotFoundError, version
 # and fight the process pool of sweeps; a user's own setting wins.
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
+from lct_opt.controllers.catalog import CONTROLLER_NAMES
 from lct_opt.controllers.gains import GainSet, load_gains
 from lct_opt.io.errors import ConfigError, LctOptError, SimulationError, SynthesisError
 from lct_opt.loop.runs import simulate
 from lct_opt.loop.setup import ControllerSetup, load_hinf, setup_controller
 from lct_opt.loop.simulator import RunScore, SimOptions, SimResult, Simulator
-from lct_opt.loop.structure import CONTROLLER_NAMES, LoopStructure, Sampling
+from lct_opt.loop.structure import LoopStructure, Sampling
 from lct_opt.model.params import ModelData, PlantParams, WindParams, load_model
 from lct_opt.model.plant import PlantModel, build_plant, symbolic_plant
 from lct_opt.model.scenario import Scenario, list_scenarios, load_scenario

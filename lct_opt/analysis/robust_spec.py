@@ -14,9 +14,10 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from lct_opt.controllers.catalog import CONTROLLER_NAMES
 from lct_opt.io import resources
 from lct_opt.io.toml import Fields, load_toml
-from lct_opt.loop.structure import CONTROLLER_NAMES
+from lct_opt.model.paper import REQUIREMENT_ARCSEC
 from lct_opt.model.params import PlantParams
 
 __all__ = [
@@ -278,7 +279,7 @@ def load_robust_spec(path: str | Path | None = None) -> RobustSpec:
         )
     simulate = ev.boolean("simulate", True)
     torque = ev.string("torque", default="linear", choices=("linear", "quadratic"))
-    req = ev.number("requirement_arcsec", default=3.0, positive=True, unit="arcsec")
+    req = ev.number("requirement_arcsec", default=REQUIREMENT_ARCSEC, positive=True, unit="arcsec")
     ctrls = ev.data.get("controllers", list(CONTROLLER_NAMES))
     ev._used.add("controllers")
     if not (isinstance(ctrls, list) and ctrls and all(c in CONTROLLER_NAMES for c in ctrls)):

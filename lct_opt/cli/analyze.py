@@ -14,7 +14,7 @@ import json
 import math
 from pathlib import Path
 
-from lct_opt.loop.structure import CONTROLLER_NAMES
+from lct_opt.controllers.catalog import CONTROLLER_NAMES
 from lct_opt.parallel.executors import EXECUTORS, ExecutorOptions
 from lct_opt.studies.analysis import write_analysis_results
 from lct_opt.tuning.sources import load_gain_sources

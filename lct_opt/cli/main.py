@@ -7,7 +7,9 @@ import json
 import sys
 from collections.abc import Callable, Sequence
 
+from lct_opt.controllers.catalog import CONTROLLER_NAMES
 from lct_opt.io.errors import LctOptError
+from lct_opt.model.paper import REQUIREMENT_ARCSEC
 
 Handler = Callable[[argparse.Namespace], int]
 
@@ -75,7 +77,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
                 f"{summ['t_diverged']:.3f} s: {summ['diverge_reason']}"
             )
         else:
-            verdict = "meets" if summ["rms_arcsec"] < 3.0 else "misses"
+            verdict = "meets" if summ["rms_arcsec"] < REQUIREMENT_ARCSEC else "misses"
             lines.append(
                 f'{sc.name:8s} {controller:12s} RMS {summ["rms_arcsec"]:8.4f}"  '
                 f'mean {summ["mean_arcsec"]:+8.4f}"  max|e| {summ["max_abs_arcsec"]:8.4f}"  '
@@ -448,7 +450,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--controller",
         default=None,
-        choices=["p", "hinf", "p+lqrdob", "hinf+lqrdob"],
+        choices=CONTROLLER_NAMES,
         help="default p, or the gain set's controller",
     )
     p.add_argument("--force", action="store_true", help="load a gain set tuned on another model")
@@ -506,7 +508,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("export-c", help="generate C99 for one step of the DOB-CPC controller")
     _add_common(p)
     p.add_argument("--gains", default=None, help="gain set (JSON from tune, or TOML)")
-    p.add_argument("--controller", default=None, choices=["p", "hinf", "p+lqrdob", "hinf+lqrdob"])
+    p.add_argument("--controller", default=None, choices=CONTROLLER_NAMES)
     p.add_argument("--hinf", default=None)
     p.add_argument("--scenario", default=None, help="plant step and reference come from it")
     p.add_argument("--rate", type=float, required=True, help="controller rate, Hz")

@@ -7,6 +7,7 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
+from lct_opt.controllers.parameters import BY_NAME, NUMERIC, POSITIVE, UNITS
 from lct_opt.io import resources
 from lct_opt.io.errors import ConfigError
 from lct_opt.io.toml import Fields, load_toml
@@ -14,22 +15,8 @@ from lct_opt.io.toml import Fields, load_toml
 DEFAULT_GAINS_FILE = resources.data_file("tuning", "default_gains")
 """The shipped default gain set: the paper's fixed values and documented starting values."""
 
-TUNABLE = ("L1", "L2", "lam", "Q", "R", "k_b", "k_f", "delta_h")
-"""Gain-set parameters a tuning spec may name."""
-
-UNITS = {
-    "K_p": "V/deg",
-    "L1": "N m/rad",
-    "L2": "N m s/rad",
-    "lam": "s",
-    "Q": "1/(N m)^2",
-    "R": "1/V^2",
-    "k_b": "1",
-    "k_f": "1",
-    "delta_h": "deg",
-    "hysteresis": "deg",
-    "smooth_eps": "deg",
-}
+FEEDFORWARD_GAINS = ("dc", "costate")
+"""The two LQR-DOB reference gains (see :attr:`GainSet.feedforward_gain`)."""
 
 
 @dataclass(frozen=True)
@@ -81,27 +68,26 @@ class GainSet:
     feedforward_gain: str = "dc"
 
     def __post_init__(self) -> None:
-        checks = [
-            ("L2", self.L2 > 0, "TD-DOB needs L B_n > 0, i.e. L2 > 0 (N m s/rad)"),
-            ("lam", self.lam > 0, "the DOB filter time constant must be > 0 s"),
-            ("Q", self.Q > 0, "Q must be > 0"),
-            ("R", self.R > 0, "R must be > 0"),
-            ("delta_h", self.delta_h >= 0, "delta_h must be >= 0 deg"),
-            ("hysteresis", self.hysteresis >= 0, "hysteresis must be >= 0 deg"),
-            (
-                "feedforward_gain",
-                self.feedforward_gain in ("dc", "costate"),
-                "feedforward_gain must be 'dc' or 'costate'",
-            ),
-        ]
-        if self.K_p is not None:
-            checks.append(("K_p", self.K_p > 0, "K_p must be > 0 V/deg"))
-        for name, ok, msg in checks:
-            if not ok:
-                raise ValueError(f"{name}: {msg}")
-        for name in ("L1", "L2", "lam", "Q", "R", "k_b", "k_f", "delta_h", "hysteresis"):
-            if not math.isfinite(getattr(self, name)):
-                raise ValueError(f"{name} must be finite")
+        for name in NUMERIC:
+            v = getattr(self, name)
+            if v is None and name == "K_p":
+                continue
+            if isinstance(v, bool) or not isinstance(v, int | float):
+                raise ValueError(f"{name}: expected a number ({UNITS[name]}), got {v!r}")
+            if not math.isfinite(v):
+                raise ValueError(f"{name}: must be finite, got {v}")
+            if name in POSITIVE and v <= 0:
+                raise ValueError(f"{name}: must be > 0 ({BY_NAME[name].description}), got {v}")
+        for name in ("delta_h", "hysteresis"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name}: must be >= 0 deg, got {getattr(self, name)}")
+        if not isinstance(self.bumpless, bool):
+            raise ValueError(f"bumpless: expected true or false, got {self.bumpless!r}")
+        if self.feedforward_gain not in FEEDFORWARD_GAINS:
+            raise ValueError(
+                f"feedforward_gain: must be one of {FEEDFORWARD_GAINS}, "
+                f"got {self.feedforward_gain!r}"
+            )
 
     def replace(self, **changes: float | bool | str) -> GainSet:
         return dataclasses.replace(self, **changes)  # type: ignore[arg-type]
@@ -109,10 +95,9 @@ class GainSet:
     def as_dict(self) -> dict[str, float | bool | str | None]:
         return dataclasses.asdict(self)
 
-    @property
-    def dob_bandwidth(self) -> float:
-        """Nominal DOB estimation bandwidth L2/J_A for the default J_A, rad/s."""
-        return self.L2 / 160560.0
+    def dob_bandwidth(self, J_A: float) -> float:
+        """Nominal DOB estimation bandwidth L2/J_A, rad/s, for an antenna inertia J_A (kg m^2)."""
+        return self.L2 / J_A
 
 
 def load_gains(path: str | Path | None = None) -> GainSet:
@@ -133,12 +118,12 @@ def load_gains(path: str | Path | None = None) -> GainSet:
         if f.name == "bumpless":
             values[f.name] = tab.boolean(f.name, base.bumpless)
         elif f.name == "feedforward_gain":
-            values[f.name] = tab.string(f.name, base.feedforward_gain, ("dc", "costate"))
+            values[f.name] = tab.string(f.name, base.feedforward_gain, FEEDFORWARD_GAINS)
         elif f.name == "K_p":
             values[f.name] = tab.number(f.name, positive=True) if f.name in tab.data else None
         else:
             default = getattr(base, f.name)
-            values[f.name] = tab.number(f.name, default, unit=UNITS.get(f.name, ""))
+            values[f.name] = tab.number(f.name, default, unit=UNITS[f.name])
     tab.reject_unknown()
     root.table("sources", required=False)
     root.reject_unknown()

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from lct_opt.controllers.catalog import CONTROLLER_NAMES, Controller
 from lct_opt.controllers.gains import GainSet
 from lct_opt.io import resources
 from lct_opt.loop.inputs import DiscreteController, DiscretePlant, LoopInputs, loop_inputs
@@ -163,7 +164,7 @@ def setup_controller(
         unmodelled dynamics, whose matrices go to :meth:`ControllerSetup.inputs`).
     """
     gains = gains or GainSet()
-    needs_hinf = name.startswith("hinf")
+    needs_hinf = Controller(name).uses_hinf if name in CONTROLLER_NAMES else False
     K = None
     if needs_hinf:
         K = hinf if isinstance(hinf, ContinuousController) else load_hinf(hinf)

@@ -10,8 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-CONTROLLER_NAMES = ("p", "hinf", "p+lqrdob", "hinf+lqrdob")
-"""The four controllers of the paper's Table 2."""
+from lct_opt.controllers.catalog import CONTROLLER_NAMES, Controller
 
 C_NAMES = (
     "r",
@@ -234,16 +233,18 @@ class LoopStructure:
     def for_controller(
         cls, name: str, nk: int = 1, sampling: Sampling | None = None, n_plant: int = N_PLANT
     ) -> LoopStructure:
-        if name not in CONTROLLER_NAMES:
+        try:
+            ctrl = Controller(name)
+        except ValueError:
             raise ValueError(
                 f"unknown controller {name!r}; use one of {', '.join(CONTROLLER_NAMES)}"
-            )
-        fb = "ss" if name.startswith("hinf") else "p"
+            ) from None
+        fb = "ss" if ctrl.uses_hinf else "p"
         return cls(
             fb,
             nk if fb == "ss" else 1,
-            name.endswith("lqrdob"),
-            name != "p",
+            ctrl.feedforward,
+            ctrl.switching,
             sampling or Sampling(),
             n_plant,
         )

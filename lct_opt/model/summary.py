@@ -7,15 +7,11 @@ from __future__ import annotations
 
 import math
 
+from lct_opt.model.paper import F1_HZ as PAPER_F1_HZ
+from lct_opt.model.paper import F2_HZ as PAPER_F2_HZ
+from lct_opt.model.paper import ZETA2 as PAPER_ZETA2
 from lct_opt.model.params import ModelData
 from lct_opt.model.plant import RAD2ARCSEC, RAD2DEG, build_plant
-
-PAPER_F2_HZ = 13.004
-"""Reflector mode frequency, seed Eq. 8."""
-PAPER_ZETA2 = 0.01
-"""Reflector mode damping, seed Eq. 6."""
-PAPER_F1_HZ = 3.32
-"""The paper's stated 'first-order mode', seed §2 after Eq. 4."""
 
 
 def _classify(freq_hz: float, damping: float, pole: complex) -> str:

@@ -11,17 +11,19 @@ from pathlib import Path
 
 import numpy as np
 
+from lct_opt.controllers.catalog import CONTROLLER_NAMES, Controller
 from lct_opt.controllers.gains import GainSet
 from lct_opt.io.atomic import atomic_write_json, atomic_write_text
 from lct_opt.loop.runs import simulate
 from lct_opt.loop.setup import setup_controller
+from lct_opt.model.paper import REQUIREMENT_ARCSEC
 from lct_opt.model.params import ModelData
 from lct_opt.model.scenario import Scenario, load_scenario
 from lct_opt.report.figures import plt, save_figure
 from lct_opt.studies.claims import ClaimVerdict
-from lct_opt.studies.compare import REQUIREMENT, ComparisonResult, gains_for
+from lct_opt.studies.compare import ComparisonResult, gains_for
 
-LABELS = {"p": "P", "hinf": "H-inf", "p+lqrdob": "P+LQR-DOB", "hinf+lqrdob": "H-inf+LQR-DOB"}
+LABELS = {c.value: c.label for c in Controller}
 COLORS = {"p": "tab:gray", "hinf": "tab:blue", "p+lqrdob": "tab:orange", "hinf+lqrdob": "tab:red"}
 
 
@@ -40,7 +42,7 @@ def table_rows(cmp: ComparisonResult) -> list[dict]:
             cell = cmp.cells[(s, c)]
             row[f"{c}_mean"] = cell.mean
             row[f"{c}_spread"] = cell.spread
-            row[f"{c}_pass3"] = bool(cell.mean < REQUIREMENT)
+            row[f"{c}_pass3"] = bool(cell.mean < REQUIREMENT_ARCSEC)
             if c != "p" and "p" in cmp.controllers:
                 row[f"{c}_reduction_pct"] = cmp.reduction_vs_p(s, c)
         rows.append(row)
@@ -75,12 +77,12 @@ def table_markdown(cmp: ComparisonResult) -> str:
         for c in cmp.controllers:
             cl = cmp.cells[(s, c)]
             txt = _cell(cl.mean, cl.spread, n)
-            cells.append(f"**{txt}**" if cl.mean < REQUIREMENT else txt)
+            cells.append(f"**{txt}**" if cl.mean < REQUIREMENT_ARCSEC else txt)
         for c in cmp.controllers:
             if c != "p":
                 r = cmp.reduction_vs_p(s, c)
                 cells.append("—" if math.isnan(r) else f"{r:.1f} %")
-        met = [LABELS.get(c, c) for c in cmp.controllers if cmp.mean(s, c) < REQUIREMENT]
+        met = [LABELS.get(c, c) for c in cmp.controllers if cmp.mean(s, c) < REQUIREMENT_ARCSEC]
         cells.append(", ".join(met) or "none")
         lines.append("| " + " | ".join(cells) + " |")
     lines.append("")
@@ -125,7 +127,7 @@ def error_trace_figures(
         for ax, v in zip(axes, (10, 15, 20), strict=True):
             sc = load_scenario(f"v{v}-a{amp}")
             peak = 0.0
-            for ctrl in ("p", "hinf", "p+lqrdob", "hinf+lqrdob"):
+            for ctrl in CONTROLLER_NAMES:
                 g = gains_for(gains, sc.name, ctrl)
                 res = simulate(setup_controller(ctrl, g, hinf), sc, model, [seed])
                 sc0 = res.scores[0]
@@ -135,9 +137,9 @@ def error_trace_figures(
                 w = (res.t >= sc.window[0]) & (res.t < sc.window[1])
                 if not sc0.diverged:
                     peak = max(peak, float(np.abs(res.e_arcsec[0][w]).max()))
-            ax.axhspan(-REQUIREMENT, REQUIREMENT, color="tab:green", alpha=0.12, lw=0)
+            ax.axhspan(-REQUIREMENT_ARCSEC, REQUIREMENT_ARCSEC, color="tab:green", alpha=0.12, lw=0)
             ax.axvline(sc.window[0], color="k", lw=0.5, ls=":")
-            ax.set_ylim(-1.15 * max(peak, REQUIREMENT), 1.15 * max(peak, REQUIREMENT))
+            ax.set_ylim(-1.15 * max(peak, REQUIREMENT_ARCSEC), 1.15 * max(peak, REQUIREMENT_ARCSEC))
             ax.set_ylabel("e [arcsec]")
             ax.set_title(
                 f"mean {v} m/s, gust amplitude {amp} m/s (RMS over 10-20 s in legend)", fontsize=9
@@ -163,7 +165,7 @@ def step_response_figure(
     fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharex=True)
     no_csp = gains.replace(delta_h=1e6)
     for col, sc in enumerate((calm, windy)):
-        for ctrl in ("p", "hinf", "p+lqrdob", "hinf+lqrdob"):
+        for ctrl in CONTROLLER_NAMES:
             variants = (
                 [(gains, "-", "")]
                 if ctrl == "p"

@@ -12,8 +12,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 from lct_opt.loop.simulator import SimResult
+from lct_opt.model.paper import REQUIREMENT_ARCSEC
 
-REQUIREMENT_ARCSEC = 3.0
 """LCT pointing requirement, arcsec RMS (seed §1)."""
 
 

@@ -11,6 +11,7 @@ import numpy as np
 
 from lct_opt.analysis.robust import RobustResult
 from lct_opt.io.atomic import atomic_write_text
+from lct_opt.model.paper import REQUIREMENT_ARCSEC
 
 # --------------------------------------------------------------------------- report
 
@@ -52,7 +53,7 @@ def _summary_rows(results: Sequence[RobustResult]) -> list[dict]:
 
 def plot_robust(results: Sequence[RobustResult], path, metric: str = "simulated"):
     """Box plot of the per-plant RMS for each gain set, failed plants counted in the label."""
-    from lct_opt.report.figures import REQUIREMENT_ARCSEC, plt, save_figure
+    from lct_opt.report.figures import plt, save_figure
 
     fig, ax = plt.subplots(figsize=(max(6.0, 1.3 * len(results) + 2), 4.8))
     data, labels = [], []

@@ -8,7 +8,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
-from lct_opt.loop.structure import CONTROLLER_NAMES
+from lct_opt.controllers.catalog import CONTROLLER_NAMES
 from lct_opt.parallel.executors import ExecutorOptions
 from lct_opt.tuning.sources import load_gain_sources
 

@@ -9,10 +9,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from lct_opt.model.paper import CLAIMED_REDUCTION_PCT, REQUIREMENT_ARCSEC
+from lct_opt.model.paper import FAILING_CASES as PAPER_FAILS
 from lct_opt.model.params import ModelData
-from lct_opt.studies.compare import REQUIREMENT, ComparisonResult
+from lct_opt.studies.compare import ComparisonResult
 
-PAPER_FAILS = ("v15-a10", "v20-a6", "v20-a10")
 """Cases where the paper's H-inf+LQR-DOB exceeds 3 arcsec (seed §4.2)."""
 
 
@@ -74,7 +75,7 @@ def judge_claims(cmp: ComparisonResult, hinf_context: str = "") -> list[ClaimVer
 
     if has("p"):
         vals = [(s, m(s, "p")) for s in S]
-        bad = [(s, v) for s, v in vals if not v > REQUIREMENT]
+        bad = [(s, v) for s, v in vals if not v > REQUIREMENT_ARCSEC]
         out.append(
             ClaimVerdict(
                 "P exceeds 3 arcsec RMS in all nine cases (seed §4.2, Table 4)",
@@ -88,7 +89,7 @@ def judge_claims(cmp: ComparisonResult, hinf_context: str = "") -> list[ClaimVer
         )
     if has("p", "hinf+lqrdob"):
         red = [(s, cmp.reduction_vs_p(s, "hinf+lqrdob")) for s in S]
-        bad = [(s, r) for s, r in red if not r > 90.0]
+        bad = [(s, r) for s, r in red if not r > CLAIMED_REDUCTION_PCT]
         out.append(
             ClaimVerdict(
                 "H-inf+LQR-DOB cuts RMS by over 90 % relative to P in all cases (seed §4.2)",
@@ -110,7 +111,7 @@ def judge_claims(cmp: ComparisonResult, hinf_context: str = "") -> list[ClaimVer
     if has("hinf+lqrdob"):
         vals = [(s, m(s, "hinf+lqrdob")) for s in S]
         expect = {s: s not in PAPER_FAILS for s in S}
-        wrong = [(s, v) for s, v in vals if (v < REQUIREMENT) != expect[s]]
+        wrong = [(s, v) for s, v in vals if (v < REQUIREMENT_ARCSEC) != expect[s]]
         out.append(
             ClaimVerdict(
                 "H-inf+LQR-DOB meets 3 arcsec except at (15, 10), (20, 6) and (20, 10) (seed §4.2)",

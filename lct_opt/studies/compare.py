@@ -11,15 +11,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from lct_opt.controllers.catalog import CONTROLLER_NAMES
 from lct_opt.controllers.gains import GainSet
 from lct_opt.loop.runs import simulate
 from lct_opt.loop.setup import ControllerSetup, setup_controller
 from lct_opt.loop.simulator import SimOptions
-from lct_opt.loop.structure import CONTROLLER_NAMES
 from lct_opt.model.params import ModelData
 from lct_opt.model.scenario import Scenario, list_scenarios, load_scenario
 
-REQUIREMENT = 3.0
 """Pointing requirement, arcsec RMS (seed §1)."""
 
 

@@ -20,15 +20,13 @@ from lct_opt.io.atomic import atomic_write_text
 from lct_opt.loop.runs import simulate
 from lct_opt.loop.setup import setup_controller
 from lct_opt.loop.simulator import SimOptions
+from lct_opt.model.paper import TABLE5_ARCSEC as PAPER_TARGETS
+from lct_opt.model.paper import TUNED_LAMBDA_S
 from lct_opt.model.params import DEFAULT_CALIBRATION_FILE, ModelData
 from lct_opt.model.scenario import load_scenario
 
-PAPER_TARGETS = {"v15-a6": 1.9860, "v20-a10": 7.8560}
-"""Published mathematical-model RMS of H-inf+LQR-DOB, arcsec (seed §4.2 B, Table 5)."""
-
-PAPER_LAMBDA = {"v15-a6": 0.002, "v20-a10": 0.003}
-"""DOB filter time constants of the paper's mathematical model for those cases, s (seed §4.2
-B: "change lambda from 0.002 to 0.01 ... from 0.003 to 0.02")."""
+PAPER_LAMBDA = {n: TUNED_LAMBDA_S[n] for n in PAPER_TARGETS}
+"""DOB filter time constants of the paper's mathematical model for the target cases, s."""
 
 
 @dataclass(frozen=True)

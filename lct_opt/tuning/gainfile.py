@@ -15,7 +15,8 @@ from typing import Any
 import numpy as np
 
 from lct_opt.controllers import lqr_dob_gains
-from lct_opt.controllers.gains import UNITS, GainSet
+from lct_opt.controllers.gains import GainSet
+from lct_opt.controllers.parameters import UNITS
 from lct_opt.io.atomic import atomic_write_json
 from lct_opt.io.errors import ConfigError
 from lct_opt.loop.setup import ContinuousController

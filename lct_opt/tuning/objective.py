@@ -14,6 +14,7 @@ import numpy as np
 
 from lct_opt.controllers import lqr_dob_sensitivity
 from lct_opt.controllers.gains import GainSet
+from lct_opt.controllers.parameters import IN_LOOP, THROUGH_RICCATI, TUNABLE
 from lct_opt.loop.runs import wind_torque_batch
 from lct_opt.loop.setup import ControllerSetup, setup_controller
 from lct_opt.loop.simulator import SimOptions, Simulator
@@ -22,7 +23,7 @@ from lct_opt.model.params import ModelData
 from lct_opt.model.scenario import Scenario
 from lct_opt.tuning.spec import MODEL_OBJECTIVES, Penalties, TuningSpec
 
-C_PARAMS = ("L1", "L2", "lam", "k_b", "k_f", "delta_h")
+C_PARAMS = tuple(n for n in TUNABLE if n in IN_LOOP)
 """Tunable parameters that enter the compiled loop directly as entries of ``c``."""
 
 DIVERGED_COST = 1.0e4
@@ -167,7 +168,7 @@ class TuningObjective:
         rel_active = smooth_rel * gains.delta_h < smooth_eps
         eps = smooth_rel * gains.delta_h if rel_active else smooth_eps
         names = self.spec.names
-        need_qr = any(n in ("Q", "R") for n in names)
+        need_qr = any(n in THROUGH_RICCATI for n in names)
         if need_qr:
             dt_c = self.scenarios[0].dt * self.setup.structure.sampling.every
             _, dK1, dKr = lqr_dob_sensitivity(
@@ -193,7 +194,7 @@ class TuningObjective:
                         if name == "delta_h" and rel_active:
                             g += smooth_rel * dc[CI["smooth_eps"]]
                     else:
-                        row = 0 if name == "Q" else 1
+                        row = THROUGH_RICCATI.index(name)
                         g = float(dk1 @ dK1[row]) + dc[CI["K_r"]] * dKr[row]
                     acc_g[j] += scale * g
             F[s] = acc_f / W.shape[0]

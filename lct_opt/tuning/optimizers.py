@@ -18,6 +18,7 @@ import casadi as ca
 import numpy as np
 
 from lct_opt.controllers.gains import GainSet
+from lct_opt.controllers.parameters import MOVES_SWITCH, TUNABLE
 from lct_opt.tuning.checkpoint import Checkpoint
 from lct_opt.tuning.objective import TuningObjective
 from lct_opt.tuning.spec import MODEL_OBJECTIVES, TuningSpec
@@ -204,7 +205,7 @@ class _VectorCallback(ca.Callback):
         return self._jac_cb
 
 
-SWITCH_PARAMS = ("delta_h",)
+SWITCH_PARAMS = tuple(n for n in TUNABLE if n in MOVES_SWITCH)
 """Parameters that move the CSP switch time (held in an exact-switch polish)."""
 
 

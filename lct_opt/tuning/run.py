@@ -16,14 +16,13 @@ import numpy as np
 from lct_opt.controllers.gains import GainSet
 from lct_opt.io.atomic import atomic_write_text
 from lct_opt.io.progress import progress_bar
+from lct_opt.model.paper import REQUIREMENT_ARCSEC
 from lct_opt.model.params import ModelData
 from lct_opt.model.scenario import Scenario
 from lct_opt.tuning.gainfile import gainset_document, write_gainset
 from lct_opt.tuning.objective import TuningObjective
 from lct_opt.tuning.optimizers import TuneResult, tune
 from lct_opt.tuning.spec import TuningSpec
-
-REQUIREMENT = 3.0
 
 
 @dataclass(frozen=True)
@@ -139,7 +138,7 @@ def run_tune_jobs(
                     "default_heldout": b,
                     "tuned_heldout": t,
                     "improvement_pct": 100 * (1 - t / b),
-                    "meets_3": bool(t < REQUIREMENT),
+                    "meets_3": bool(t < REQUIREMENT_ARCSEC),
                     "wall_s": res.wall_s,
                     "train_objective": res.objective,
                 }

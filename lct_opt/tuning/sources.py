@@ -9,7 +9,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from lct_opt.loop.structure import CONTROLLER_NAMES
+from lct_opt.controllers.catalog import CONTROLLER_NAMES
 
 # ------------------------------------------------------------------------- gain sources
 

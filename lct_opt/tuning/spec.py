@@ -9,10 +9,10 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from lct_opt.controllers.gains import TUNABLE, UNITS
+from lct_opt.controllers.catalog import CONTROLLER_NAMES
+from lct_opt.controllers.parameters import POSITIVE, TUNABLE, UNITS
 from lct_opt.io import resources
 from lct_opt.io.toml import Fields, file_sha256, load_toml
-from lct_opt.loop.structure import CONTROLLER_NAMES
 
 DEFAULT_SPEC_FILE = resources.data_file("tuning", "dob_cpc")
 OBJECTIVES = ("mean", "worst", "stationary", "robust-mean", "robust-p90")
@@ -21,7 +21,6 @@ sampled plants (lct_opt.analysis.robust, with the exact stationary RMS per plant
 MODEL_OBJECTIVES = ("stationary", "robust-mean", "robust-p90")
 """Objectives computed without simulation: the global stage only (no IPOPT polish)."""
 OPTIMIZERS = ("two-stage", "ipopt", "cma", "de")
-POSITIVE = ("L2", "lam", "Q", "R")
 
 
 @dataclass(frozen=True)
@@ -31,9 +30,9 @@ class ParamSpec:
     Attributes
     ----------
     name : str
-        A :data:`lct_opt.controllers.gains.TUNABLE` name.
+        A :data:`lct_opt.controllers.parameters.TUNABLE` name.
     lower, upper : float
-        Bounds, in the parameter's unit (:data:`lct_opt.controllers.gains.UNITS`).
+        Bounds, in the parameter's unit (:data:`lct_opt.controllers.parameters.UNITS`).
     scale : str
         ``"log"`` or ``"linear"``: how the optimiser sees the parameter.
     """

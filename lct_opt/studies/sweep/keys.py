@@ -16,17 +16,17 @@ import numpy as np
 
 from lct_opt.loop.setup import ContinuousController
 from lct_opt.loop.simulator import SimOptions
+from lct_opt.model.paper import WIND_CASES
 
 CACHE_SCHEMA = 1
 """Bumped whenever a cell's stored result changes meaning; part of every cache key."""
 
-REQUIREMENT_ARCSEC = 3.0
 """LCT pointing requirement, arcsec RMS (seed §1)."""
 
 SIM_OPTIONS = SimOptions(keep_traces=False)
 """Simulator options of every sweep run (scores only)."""
 
-PAPER_POINTS = tuple((v, a) for v in (10.0, 15.0, 20.0) for a in (2.0, 6.0, 10.0))
+PAPER_POINTS = WIND_CASES
 """The paper's nine wind cases (mean speed, gust amplitude), m/s (seed §4.1)."""
 
 _PKG = Path(__file__).resolve().parents[2]

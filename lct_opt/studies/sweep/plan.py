@@ -9,6 +9,7 @@ import math
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+from lct_opt.controllers.catalog import Controller
 from lct_opt.controllers.gains import DEFAULT_GAINS_FILE, GainSet, load_gains
 from lct_opt.io.errors import ConfigError
 from lct_opt.io.toml import file_sha256
@@ -191,7 +192,7 @@ class _GainResolver:
         gains, file_hinf, sha = self._load(entry, path, field_)
         hinf = None
         hinf_src = None
-        if entry.controller.startswith("hinf"):
+        if Controller(entry.controller).uses_hinf:
             if file_hinf is not None and entry.hinf is None:
                 hinf, hinf_src = file_hinf, f"{_display_path(path)} (feedback block)"
             else:

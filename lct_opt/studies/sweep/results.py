@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lct_opt.controllers.gains import UNITS
+from lct_opt.controllers.parameters import UNITS
 from lct_opt.io.errors import ConfigError
 from lct_opt.model.params import ModelData
 from lct_opt.studies.sweep.keys import (

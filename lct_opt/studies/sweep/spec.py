@@ -40,11 +40,12 @@ from typing import Any
 
 import numpy as np
 
-from lct_opt.controllers.gains import UNITS, GainSet
+from lct_opt.controllers.catalog import CONTROLLER_NAMES
+from lct_opt.controllers.gains import GainSet
+from lct_opt.controllers.parameters import NUMERIC, UNITS
 from lct_opt.io import resources
 from lct_opt.io.errors import ConfigError
 from lct_opt.io.toml import Fields, file_sha256, load_toml
-from lct_opt.loop.structure import CONTROLLER_NAMES
 from lct_opt.model.scenario import Scenario, load_scenario
 from lct_opt.tuning.spec import SamplingSpec, TuningSpec, load_tuning_spec, read_sampling
 
@@ -54,7 +55,7 @@ DEFAULT_BASE_SCENARIO = "v15-a6"
 GAIN_SOURCES = ("default", "tuned", "robust")
 """Named gain sources; any other value of ``gains`` is a file path (.toml or .json)."""
 
-PARAM_AXES = ("K_p", "L1", "L2", "lam", "Q", "R", "k_b", "k_f", "delta_h", "hysteresis")
+PARAM_AXES = NUMERIC
 """Gain-set parameters a parameter sweep may vary (the numeric fields of GainSet)."""
 
 MAX_CELLS = 200_000
@@ -141,7 +142,7 @@ class ParamAxis:
     name : str
         A :data:`PARAM_AXES` name.
     values : tuple of float
-        Values, in the parameter's unit (:data:`lct_opt.controllers.gains.UNITS`), increasing.
+        Values, in the parameter's unit (:data:`lct_opt.controllers.parameters.UNITS`), increasing.
     """
 
     name: str
