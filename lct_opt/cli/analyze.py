@@ -1,39 +1,20 @@
 """The analysis subcommands (``analyze rms``, ``analyze freq``, ``analyze report``, ``robust``).
 
-Owns their argument parsers, thin handlers returning exit codes, and
-:func:`write_analysis_results`, which produces the analysis results under a directory from
-the library calls. No numerics here: every number comes from lct_opt.analysis.stationary,
+Owns their argument parsers and thin handlers returning exit codes; the analysis results
+set is :func:`lct_opt.studies.analysis.write_analysis_results`. No numerics here: every
+number comes from lct_opt.analysis.stationary,
 lct_opt.analysis.frequency and lct_opt.analysis.robust. Wire it in with
-``add_analysis_commands(subparsers)`` from ``lct_opt.cli.main.build_parser``.
+``register(subparsers)`` from ``lct_opt.cli.main.build_parser``.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import math
-from pathlib import Path
 
+from lct_opt.cli.common import add_model_options, emit, load_model_arg, positive_int
 from lct_opt.controllers.catalog import CONTROLLER_NAMES
-from lct_opt.parallel.executors import EXECUTORS, ExecutorOptions
-from lct_opt.studies.analysis import write_analysis_results
-from lct_opt.tuning.sources import load_gain_sources
-
-
-def _emit(obj: dict | list, as_json: bool, text: str) -> None:
-    print(json.dumps(obj, indent=2, default=_json_default) if as_json else text)
-
-
-def _json_default(o):
-    import numpy as np
-
-    if isinstance(o, np.generic):
-        return o.item()
-    if isinstance(o, Path):
-        return str(o)
-    if isinstance(o, float | int):
-        return o
-    return str(o)
+from lct_opt.parallel.executors import EXECUTORS
 
 
 def _scenarios(ref: str | None) -> list:
@@ -43,7 +24,9 @@ def _scenarios(ref: str | None) -> list:
     return [load_scenario(n) for n in (list_scenarios() if name == "all" else [name])]
 
 
-def _executor(args: argparse.Namespace) -> ExecutorOptions:
+def _executor(args: argparse.Namespace):
+    from lct_opt.parallel.executors import ExecutorOptions
+
     return ExecutorOptions(kind=args.executor, workers=args.workers, cluster=args.cluster)
 
 
@@ -53,9 +36,9 @@ def _executor(args: argparse.Namespace) -> ExecutorOptions:
 def cmd_analyze_rms(args: argparse.Namespace) -> int:
     """``lct-opt analyze rms``: exact stationary RMS split into bias and fluctuation."""
     from lct_opt.analysis.stationary import stationary_rms
-    from lct_opt.model.params import load_model
+    from lct_opt.tuning.sources import load_gain_sources
 
-    model = load_model(args.model)
+    model = load_model_arg(args)
     sources = load_gain_sources(model, args.gains, args.controller, args.hinf, args.force)
     out, lines, code = [], [], 0
     for sc in _scenarios(args.scenario):
@@ -75,7 +58,7 @@ def cmd_analyze_rms(args: argparse.Namespace) -> int:
                 f"[{r.torque} torque, gust std {r.gust_std_m_s:.3f} m/s, "
                 f"tau {r.slowest_time_constant_s:.3g} s]"
             )
-    _emit(out[0] if len(out) == 1 else out, args.json, "\n".join(lines))
+    emit(out[0] if len(out) == 1 else out, args.json, "\n".join(lines))
     return code
 
 
@@ -84,6 +67,7 @@ def cmd_analyze_freq(args: argparse.Namespace) -> int:
     from lct_opt.analysis.frequency import analyze_controller
     from lct_opt.model.params import load_model
     from lct_opt.report.frequency import write_frequency_report
+    from lct_opt.tuning.sources import load_gain_sources
 
     model = load_model(args.model)
     sources = load_gain_sources(model, args.gains, args.controller, args.hinf, args.force)
@@ -109,7 +93,7 @@ def cmd_analyze_freq(args: argparse.Namespace) -> int:
     if args.out:
         files = [str(p) for p in write_frequency_report(analyses, args.out)]
         lines += ["wrote:"] + [f"  {f}" for f in files]
-    _emit({"controllers": summaries, "files": files}, args.json, "\n".join(lines))
+    emit({"controllers": summaries, "files": files}, args.json, "\n".join(lines))
     return 0 if all(s["stable"] for s in summaries) else 3
 
 
@@ -139,6 +123,7 @@ def cmd_robust(args: argparse.Namespace) -> int:
     from lct_opt.io.progress import progress_bar
     from lct_opt.model.params import load_model
     from lct_opt.report.robust import write_robust_report
+    from lct_opt.tuning.sources import load_gain_sources
 
     model = load_model(args.model)
     spec = load_robust_spec(args.spec)
@@ -171,15 +156,15 @@ def cmd_robust(args: argparse.Namespace) -> int:
         files = [str(p) for p in write_robust_report(results, args.out)]
         lines += ["wrote:"] + [f"  {f}" for f in files]
     doc = {"results": [r.to_dict() for r in results], "files": files}
-    _emit(doc, args.json, "\n".join(lines))
+    emit(doc, args.json, "\n".join(lines))
     return 0
 
 
 def cmd_analyze_report(args: argparse.Namespace) -> int:
     """``lct-opt analyze report``: write the analysis results under a directory."""
-    from lct_opt.model.params import load_model
+    from lct_opt.studies.analysis import write_analysis_results
 
-    model = load_model(args.model)
+    model = load_model_arg(args)
     files = write_analysis_results(
         args.out,
         model,
@@ -191,7 +176,7 @@ def cmd_analyze_report(args: argparse.Namespace) -> int:
         hinf=args.hinf,
         force=args.force,
     )
-    _emit(
+    emit(
         {"files": [str(f) for f in files]},
         args.json,
         "wrote:\n" + "\n".join(f"  {f}" for f in files),
@@ -202,17 +187,14 @@ def cmd_analyze_report(args: argparse.Namespace) -> int:
 # ------------------------------------------------------------------------------ parsers
 
 
-def _positive_int(text: str) -> int:
-    val = int(text)
-    if val < 1:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text}")
-    return val
-
-
 def _common(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--model", default=None, help="model data file (default: shipped model)")
-    p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.add_argument("--hinf", default=None, help="saved H-inf controller (JSON)")
+    add_model_options(p)
+    p.add_argument(
+        "--hinf",
+        default=None,
+        metavar="F",
+        help="H-inf controller file (default: the one designed for the model)",
+    )
     p.add_argument("--force", action="store_true", help="load a gain set tuned on another model")
 
 
@@ -224,7 +206,7 @@ def _executor_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--cluster", default=None, help="Dask scheduler address (tcp://host:8786)")
 
 
-def add_analysis_commands(subparsers) -> None:
+def register(subparsers) -> None:
     """Add ``analyze {rms,freq,report}`` and ``robust`` to an argparse subparsers object.
 
     Parameters
@@ -269,9 +251,7 @@ def add_analysis_commands(subparsers) -> None:
     _common(p)
     _executor_args(p)
     p.add_argument("--out", required=True, help="output directory")
-    p.add_argument(
-        "--seeds", type=_positive_int, default=64, help="wind seeds per exact-vs-MC cell"
-    )
+    p.add_argument("--seeds", type=positive_int, default=64, help="wind seeds per exact-vs-MC cell")
     p.add_argument(
         "--gains",
         action="append",
@@ -280,7 +260,7 @@ def add_analysis_commands(subparsers) -> None:
     )
     p.add_argument("--spec", default=None, help="robustness spec (default tuning/robust.toml)")
     p.add_argument(
-        "--samples", type=_positive_int, default=None, help="plants (default: the spec's)"
+        "--samples", type=positive_int, default=None, help="plants (default: the spec's)"
     )
     p.set_defaults(func=cmd_analyze_report)
 
@@ -302,7 +282,7 @@ def add_analysis_commands(subparsers) -> None:
     )
     p.add_argument("--spec", default=None, help="robustness spec (default tuning/robust.toml)")
     p.add_argument(
-        "--samples", type=_positive_int, default=None, help="plants (default: the spec's)"
+        "--samples", type=positive_int, default=None, help="plants (default: the spec's)"
     )
     p.add_argument("--out", default=None, help="write the Markdown/CSV/PNG report here")
     p.set_defaults(func=cmd_robust)

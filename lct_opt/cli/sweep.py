@@ -1,9 +1,9 @@
 """The ``sweep`` and ``report`` subcommands: thin handlers over lct_opt.studies.sweep, no numerics.
 
-Wire them into the main parser with :func:`add_sweep_commands`::
+Wire them into the main parser with :func:`register`::
 
     sub = parser.add_subparsers(dest="command", required=True)
-    add_sweep_commands(sub)
+    register(sub)
 """
 
 from __future__ import annotations
@@ -13,10 +13,11 @@ import json
 import sys
 from pathlib import Path
 
+from lct_opt.cli.common import default_out
 from lct_opt.parallel.executors import EXECUTORS
 
-DEFAULT_OUT_ROOT = Path("results") / "sweeps"
-"""``--out`` defaults to ``results/sweeps/<spec name>`` under the working directory."""
+DEFAULT_OUT_ROOT = default_out("sweeps")
+"""``--out`` defaults to ``out/sweeps/<spec name>`` under the working directory."""
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
@@ -110,13 +111,13 @@ def cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
-def add_sweep_commands(subparsers: argparse._SubParsersAction) -> None:
+def register(subparsers: argparse._SubParsersAction) -> None:
     """Add ``sweep`` and ``report`` to the ``lct-opt`` subcommands."""
     p = subparsers.add_parser(
         "sweep", help="run a wind / gain sweep spec (cached, batched) and write its report"
     )
-    p.add_argument("spec", help="sweep spec (TOML), or a name in sweeps/ such as 'default'")
-    p.add_argument("--out", default=None, help="output folder (default results/sweeps/<spec name>)")
+    p.add_argument("spec", help="sweep spec (TOML), or a shipped name such as 'envelope'")
+    p.add_argument("--out", default=None, help="output folder (default out/sweeps/<spec name>)")
     p.add_argument(
         "--executor",
         choices=EXECUTORS,

@@ -1,8 +1,14 @@
-"""Atomic file writes: a temp file in the target folder, then one rename; nothing else."""
+"""Atomic file writes and strict JSON: a temp file in the target folder, then one rename.
+
+Owns how every output file reaches the disk, so a reader sees the old file or the new one,
+never half of one, and every JSON document is strict (no NaN or Infinity tokens). Must not
+know what the files mean.
+"""
 
 from __future__ import annotations
 
 import json
+import math
 import os
 import tempfile
 from pathlib import Path
@@ -27,11 +33,44 @@ def atomic_write_text(path: str | Path, text: str) -> Path:
     return p
 
 
+def finite_or_none(x: float | None) -> float | None:
+    """``x`` as a float, or None (JSON null) when it is missing, NaN or infinite."""
+    if x is None:
+        return None
+    v = float(x)
+    return v if math.isfinite(v) else None
+
+
+def strict(obj: Any) -> Any:
+    """A copy of a JSON-able structure with every non-finite float replaced by None."""
+    if isinstance(obj, float):
+        return finite_or_none(obj)
+    if isinstance(obj, dict):
+        return {k: strict(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [strict(v) for v in obj]
+    return obj
+
+
+def dumps(obj: Any, indent: int | None = 2) -> str:
+    """Strict JSON text: sorted keys, NumPy scalars and arrays as numbers and lists, and
+    non-finite floats as null (the owner of a document says why in a field of its own)."""
+    return json.dumps(strict(_plain(obj)), indent=indent, sort_keys=True, allow_nan=False)
+
+
 def atomic_write_json(path: str | Path, obj: Any) -> Path:
-    """JSON with sorted keys and a trailing newline, written atomically."""
-    return atomic_write_text(
-        path, json.dumps(obj, indent=2, sort_keys=True, default=_default) + "\n"
-    )
+    """Strict JSON (:func:`dumps`) with a trailing newline, written atomically."""
+    return atomic_write_text(path, dumps(obj) + "\n")
+
+
+def _plain(o: Any) -> Any:
+    if isinstance(o, dict):
+        return {str(k): _plain(v) for k, v in o.items()}
+    if isinstance(o, list | tuple):
+        return [_plain(v) for v in o]
+    if isinstance(o, bool | int | float | str) or o is None:
+        return o
+    return _plain(_default(o))
 
 
 def _default(o: Any) -> Any:

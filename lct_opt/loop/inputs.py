@@ -14,67 +14,11 @@ import numpy as np
 from lct_opt.controllers import (
     lqr_dob_gains,
 )
+from lct_opt.controllers.feedback import DiscreteController
 from lct_opt.controllers.gains import GainSet
 from lct_opt.loop.structure import C_NAMES, CI, MAT_NAMES, N_PLANT, PLANT_CY, LoopStructure
 from lct_opt.model.params import ModelData, PlantParams
-from lct_opt.model.plant import RAD2DEG, build_plant, zoh
-
-
-@dataclass(frozen=True)
-class DiscreteController:
-    """A discrete linear feedback controller, input e in deg, output u in V.
-
-    Attributes
-    ----------
-    A, B, C, D : ndarray
-        (nk, nk), (nk, 1), (1, nk), (1, 1).
-    """
-
-    A: np.ndarray
-    B: np.ndarray
-    C: np.ndarray
-    D: np.ndarray
-
-    @property
-    def order(self) -> int:
-        return self.A.shape[0]
-
-    @classmethod
-    def from_continuous(
-        cls,
-        A: np.ndarray,
-        B: np.ndarray,
-        C: np.ndarray,
-        D: np.ndarray,
-        dt: float,
-        method: str = "tustin",
-    ) -> DiscreteController:
-        """Discretise a continuous controller at step ``dt`` (s).
-
-        Parameters
-        ----------
-        method : {"tustin", "zoh"}
-            ``"tustin"`` (bilinear; the default for controller emulation: it keeps the
-            frequency response up to Nyquist, where the paper's H-inf controller has gains
-            above 1e4 V/deg) or ``"zoh"`` (step-invariant).
-        """
-        A = np.atleast_2d(A)
-        B = np.atleast_2d(B).reshape(-1, 1)
-        C = np.atleast_2d(C).reshape(1, -1)
-        D = np.atleast_2d(D).reshape(1, 1)
-        if method == "zoh":
-            Ad, Bd = zoh(A, B, dt)
-            return cls(Ad, Bd, C, D)
-        if method != "tustin":
-            raise ValueError(f"method must be 'tustin' or 'zoh', got {method!r}")
-        n = A.shape[0]
-        M = np.eye(n) - 0.5 * dt * A
-        Ad = np.linalg.solve(M, np.eye(n) + 0.5 * dt * A)
-        Bd = np.linalg.solve(M, B) * dt
-        # Output map of the bilinear transform with state x_k (input held over the step).
-        Cd = C @ np.linalg.solve(M, np.eye(n))
-        Dd = D + 0.5 * dt * (C @ np.linalg.solve(M, B))
-        return cls(Ad, Bd, Cd, Dd)
+from lct_opt.model.plant import RAD2DEG, build_plant
 
 
 @dataclass(frozen=True, eq=False)

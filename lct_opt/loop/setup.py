@@ -6,16 +6,17 @@ lct_opt.synth for one), simulate or plot.
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
-import numpy as np
-
 from lct_opt.controllers.catalog import CONTROLLER_NAMES, Controller
+from lct_opt.controllers.feedback import StateSpaceController, load_controller
 from lct_opt.controllers.gains import GainSet
 from lct_opt.io import resources
-from lct_opt.loop.inputs import DiscreteController, DiscretePlant, LoopInputs, loop_inputs
+from lct_opt.io.errors import ConfigError
+from lct_opt.loop.inputs import DiscretePlant, LoopInputs, loop_inputs
 from lct_opt.loop.structure import N_PLANT, LoopStructure, Sampling
 from lct_opt.model.params import ModelData, PlantParams
 from lct_opt.model.scenario import Scenario
@@ -24,60 +25,89 @@ DEFAULT_HINF_FILE = resources.data_file("controller", "hinf_riccati")
 """The shipped H-inf controller: the Riccati route on the shipped plant and the paper's
 weights (``lct-opt synth --method riccati``)."""
 
+log = logging.getLogger("lct_opt")
 
-@dataclass(frozen=True)
-class ContinuousController:
-    """A continuous linear controller, input e in deg, output u in V.
 
-    Attributes
-    ----------
-    A, B, C, D : ndarray
-    source : str
-        Where it came from (file or synthesis).
+@lru_cache(maxsize=16)
+def _read(path: str, mtime_ns: int) -> StateSpaceController:
+    return load_controller(path)
+
+
+def _load(path: Path) -> StateSpaceController:
+    return _read(str(path.resolve()), path.stat().st_mtime_ns)
+
+
+def check_designed_for(K: StateSpaceController, plant: PlantParams, path: str | Path) -> None:
+    """Refuse a controller file designed for another plant.
+
+    Raises
+    ------
+    ConfigError
+        When the file's ``designed_for.plant_hash`` differs from ``plant``'s.
     """
-
-    A: np.ndarray
-    B: np.ndarray
-    C: np.ndarray
-    D: np.ndarray
-    source: str
-
-    def discretize(self, dt: float, method: str = "tustin") -> DiscreteController:
-        """Discrete controller at step ``dt`` (s); see DiscreteController.from_continuous."""
-        return DiscreteController.from_continuous(self.A, self.B, self.C, self.D, dt, method)
-
-
-@lru_cache(maxsize=8)
-def _load_hinf_cached(path: str, mtime: float) -> ContinuousController:
-    from lct_opt.synth import load_controller
-
-    ss = load_controller(path)
-    return ContinuousController(
-        np.asarray(ss.A), np.asarray(ss.B), np.asarray(ss.C), np.asarray(ss.D), source=path
-    )
+    want = K.designed_for.get("plant_hash")
+    if want is not None and want != plant.hash:
+        raise ConfigError(
+            path,
+            "designed_for.plant_hash",
+            f"the controller was designed for the plant {str(want)[:12]} of "
+            f"{K.designed_for.get('model_file')}, the loaded model's plant is {plant.hash[:12]}",
+            "synthesise one for this model (`lct-opt synth --model M --out F`), or leave out "
+            "--hinf so that one is synthesised for it and cached",
+        )
 
 
-@lru_cache(maxsize=2)
-def _synthesize_default() -> ContinuousController:
+def hinf_cache_file(plant: PlantParams) -> Path:
+    """Where the H-inf controller synthesised for ``plant`` is cached (user cache folder)."""
+    return resources.cache_dir() / "controllers" / f"hinf_riccati_{plant.hash[:20]}.json"
+
+
+def default_hinf(model: ModelData | None = None) -> StateSpaceController:
+    """The H-inf controller for ``model``'s plant (the shipped model's by default).
+
+    The shipped controller when it was designed for this plant; else one synthesised by the
+    Riccati route with the paper's weights, cached by the plant's hash under the user cache
+    (logged once when it is made).
+    """
+    from lct_opt.model.params import load_model
+
+    plant = (model if model is not None else load_model()).plant
+    shipped = _load(DEFAULT_HINF_FILE)
+    if shipped.designed_for.get("plant_hash") == plant.hash:
+        return shipped
+    cached = hinf_cache_file(plant)
+    if cached.is_file():
+        return _load(cached)
     from lct_opt.synth import synthesize
 
-    res = synthesize("riccati")
-    K = res.controller
-    return ContinuousController(
-        np.asarray(K.A),
-        np.asarray(K.B),
-        np.asarray(K.C),
-        np.asarray(K.D),
-        source="synthesized (riccati, paper weights)",
+    log.warning(
+        "the shipped H-inf controller was designed for another plant: synthesising one for "
+        "this model's plant (%s, Riccati route, the paper's weights); cached at %s",
+        plant.hash[:12],
+        cached,
     )
+    synthesize("riccati", model=model).save(cached)
+    return _load(cached)
 
 
-def load_hinf(path: str | Path | None = None) -> ContinuousController:
-    """The H-inf controller: from ``path``, else the saved default, else a fresh synthesis."""
-    p = Path(path) if path is not None else DEFAULT_HINF_FILE
-    if path is None and not p.exists():
-        return _synthesize_default()
-    return _load_hinf_cached(str(p.resolve()), p.stat().st_mtime)
+def load_hinf(
+    path: str | Path | None = None, model: ModelData | None = None
+) -> StateSpaceController:
+    """The H-inf controller: from ``path`` (checked against ``model``'s plant), else
+    :func:`default_hinf` for ``model``.
+
+    Raises
+    ------
+    ConfigError
+        When the file is malformed or was designed for another plant.
+    """
+    if path is None:
+        return default_hinf(model)
+    p = Path(path)
+    K = _load(p) if p.is_file() else load_controller(p)
+    if model is not None:
+        check_designed_for(K, model.plant, p)
+    return K
 
 
 @dataclass(frozen=True)
@@ -92,13 +122,13 @@ class ControllerSetup:
     structure : LoopStructure
         Its ``n_plant`` is the simulated plant's state count (7 unless built for a true
         plant with unmodelled dynamics, see :meth:`with_plant_states`).
-    hinf : ContinuousController or None
+    hinf : StateSpaceController or None
     """
 
     name: str
     gains: GainSet
     structure: LoopStructure
-    hinf: ContinuousController | None
+    hinf: StateSpaceController | None
 
     def with_plant_states(self, n_plant: int) -> ControllerSetup:
         """The same controller around a true plant with ``n_plant`` states."""
@@ -149,25 +179,36 @@ class ControllerSetup:
 def setup_controller(
     name: str,
     gains: GainSet | None = None,
-    hinf: ContinuousController | str | Path | None = None,
+    hinf: StateSpaceController | str | Path | None = None,
     sampling: Sampling | None = None,
     n_plant: int = N_PLANT,
+    model: ModelData | None = None,
 ) -> ControllerSetup:
     """Prepare one of the four controllers of the paper's Table 2.
 
     Parameters
     ----------
+    name : str
+        One of :data:`lct_opt.controllers.catalog.CONTROLLER_NAMES`.
+    gains : GainSet, optional
+        The shipped defaults when omitted.
+    hinf : StateSpaceController or path, optional
+        The H-inf controller of ``hinf`` controllers; by default the one designed for
+        ``model``'s plant (see :func:`default_hinf`).
     sampling : Sampling, optional
         Controller rate and sensors; ideal (controller at the plant step) by default.
     n_plant : int
         States of the simulated plant (7: the modelled plant; more for a true plant with
         unmodelled dynamics, whose matrices go to :meth:`ControllerSetup.inputs`).
+    model : ModelData, optional
+        The nominal model the H-inf controller must be designed for (the shipped one when
+        omitted).
     """
     gains = gains or GainSet()
     needs_hinf = Controller(name).uses_hinf if name in CONTROLLER_NAMES else False
     K = None
     if needs_hinf:
-        K = hinf if isinstance(hinf, ContinuousController) else load_hinf(hinf)
+        K = hinf if isinstance(hinf, StateSpaceController) else load_hinf(hinf, model)
     structure = LoopStructure.for_controller(
         name, nk=K.A.shape[0] if K is not None else 1, sampling=sampling, n_plant=n_plant
     )

@@ -91,6 +91,11 @@ class PlantParams:
         """Reflector mode damping 2 zeta2 sqrt(K2 J_A), N m s/rad (seed Eq. 6)."""
         return 2.0 * self.zeta2 * math.sqrt(self.K2 * self.J_A)
 
+    @property
+    def hash(self) -> str:
+        """SHA-256 of the values: the identity of the plant a controller is designed for."""
+        return hashlib.sha256(json.dumps(self.as_dict(), sort_keys=True).encode()).hexdigest()
+
     def replace(self, **changes: float) -> PlantParams:
         """Return a copy with some parameters changed."""
         return dataclasses.replace(self, **changes)
@@ -268,15 +273,11 @@ def load_model(
 
 def apply_calibration(model: ModelData, path: str | Path) -> ModelData:
     """Overlay calibrated wind constants (``[calibrated] k_T``, ``L_u``) on a model."""
+    from lct_opt.model.calibration import CalibrationFile
+
     p = Path(path)
-    root = Fields(load_toml(p), p)
-    tab = root.table("calibrated")
-    k_T = tab.number("k_T", positive=True, unit="N m s^2/m^2")
-    L_u = tab.number("L_u", positive=True, unit="m")
-    for key in list(tab.data):
-        tab._used.add(key)  # provenance fields are free-form
-    root._used.update(root.data.keys())
-    wind = dataclasses.replace(model.wind, k_T_override=k_T, L_u=L_u)
+    cal = CalibrationFile.load(p)
+    wind = dataclasses.replace(model.wind, k_T_override=cal.k_T, L_u=cal.L_u)
     sources = dict(model.sources)
     sources["k_T"] = f"calibrated: {p.name}"
     sources["L_u"] = f"calibrated: {p.name}"

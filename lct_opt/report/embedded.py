@@ -11,11 +11,10 @@ from lct_opt.model.params import ModelData
 from lct_opt.studies.embedded import EmbeddedCell
 
 
-def write_embedded(
-    cells: list[EmbeddedCell], out: str | Path, seeds: list[int], model: ModelData
-) -> list[Path]:
+def write_embedded(cells: list[EmbeddedCell], out: str | Path, model: ModelData) -> list[Path]:
     """Table (Markdown, CSV, JSON) of RMS against rate and resolution."""
     out = Path(out)
+    seeds = sorted({s for c in cells for s in c.seeds})
     rows = [
         {**dataclasses.asdict(c), "rms_arcsec": None if math.isnan(c.rms_arcsec) else c.rms_arcsec}
         for c in cells
@@ -24,7 +23,8 @@ def write_embedded(
     md = [
         "# RMS pointing error against controller rate and encoder resolution",
         "",
-        f"Mean RMS over 10-20 s, arcsec, seeds {seeds}; model {model.hash[:12]}. Encoders of "
+        f"Mean RMS over 10-20 s, arcsec, over held-out seeds {seeds} of each gain set; model "
+        f"{model.hash[:12]}. Encoders of "
         "the antenna and the motor share the resolution (bits per revolution); with an "
         "encoder the antenna rate is differenced from it. 'unstable' marks a loop that is "
         "unstable at that rate (the gain sets were tuned at 1 kHz).",

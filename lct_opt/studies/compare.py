@@ -192,21 +192,14 @@ def gains_for(gains, scenario: str, controller: str) -> GainSet:
 
 
 def tuned_gains(dirs: list, model: ModelData, base: GainSet) -> tuple[dict, list[str]]:
-    """Index the JSON gain sets in ``dirs`` by (scenario, controller).
+    """Index the single-scenario tuned sets in ``dirs`` by (scenario, controller).
 
-    Cells without a tuned set keep ``base``. Returns the dict and the files used.
+    Cells without a tuned set keep ``base``. Returns the dict and the files used (as outputs
+    name them).
     """
-    from pathlib import Path
+    from lct_opt.io.resources import display_path
+    from lct_opt.tuning.sources import tuned_sets
 
-    from lct_opt.tuning.gainfile import load_gainset
-
-    out: dict = {}
-    used = []
-    for d in dirs:
-        for f in sorted(Path(d).glob("*.json")):
-            gs = load_gainset(f, model)
-            if len(gs.doc["scenarios"]) != 1:
-                continue  # robust sets span all winds
-            out[(gs.doc["scenarios"][0], gs.controller)] = gs.gains
-            used.append(str(f))
-    return out, used
+    found = tuned_sets(dirs, model)
+    out = {k: lg.gains for k, lg in found.items()}
+    return out, [display_path(lg.path) or "" for lg in found.values()]

@@ -42,6 +42,8 @@ class EmbeddedCell:
         Mean RMS over the seeds, arcsec (NaN when unstable or diverged).
     status : str
         ``"ok"`` or why not.
+    seeds : tuple of int
+        The wind seeds: held-out seeds of the gain set, never its training seeds.
     """
 
     gain_set: str
@@ -52,26 +54,29 @@ class EmbeddedCell:
     diff_velocity: bool
     rms_arcsec: float
     status: str
+    seeds: tuple[int, ...] = ()
 
 
 def embedded_grid(
     gainset_paths: list[Path],
     model: ModelData,
-    seeds: list[int],
+    n_seeds: int,
     rates: tuple[float, ...] = RATES_HZ,
     bits: tuple[int, ...] = BITS,
     diff_velocity: bool = True,
 ) -> list[EmbeddedCell]:
-    """Simulate every gain set at every rate and resolution."""
+    """Simulate every gain set at every rate and resolution, on its first ``n_seeds``
+    held-out seeds."""
     out = []
     for path in gainset_paths:
         gs = load_gainset(path, model)
-        sc = load_scenario(gs.doc["scenarios"][0])
+        sc = load_scenario(gs.scenarios[0])
+        seeds = list(gs.heldout_seeds[:n_seeds])
         for rate in rates:
             for b in bits:
                 diff = diff_velocity and b > 0
                 smp = Sampling.at_rate(rate, sc.dt, 0, b, b, diff)
-                setup = setup_controller(gs.controller, gs.gains, gs.hinf, smp)
+                setup = setup_controller(gs.controller, gs.gains, gs.hinf, smp, model=model)
                 res = simulate(setup, sc, model, seeds, options=SimOptions(keep_traces=False))
                 if any(s.diverged for s in res.scores):
                     first = next(s for s in res.scores if s.diverged)
@@ -80,7 +85,15 @@ def embedded_grid(
                     rms, status = float(np.mean([s.rms_arcsec for s in res.scores])), "ok"
                 out.append(
                     EmbeddedCell(
-                        Path(path).stem, sc.name, gs.controller, rate, b, diff, rms, status
+                        Path(path).stem,
+                        sc.name,
+                        gs.controller,
+                        rate,
+                        b,
+                        diff,
+                        rms,
+                        status,
+                        tuple(seeds),
                     )
                 )
     return out

@@ -7,15 +7,20 @@ Typical use::
 
     from lct_opt.synth import synthesize
     res = synthesize("riccati")          # or "lmi"
-    res.save("results/hinf.json")        # A, B, C, D: e [deg] -> u_c [V]
+    res.save("hinf.json")                # A, B, C, D: e [deg] -> u_c [V]
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from lct_opt.controllers.feedback import StateSpaceController, load_controller
 from lct_opt.io.errors import ConfigError
+from lct_opt.io.resources import display_path
+from lct_opt.model.params import ModelData, load_model
+from lct_opt.model.plant import build_plant
 from lct_opt.synth.analysis import Margins, NormResult, hinf_norm, lft, loop_margins
 from lct_opt.synth.lmi import LmiOptions, LqrLmiResult, are_residual, lqr_lmi, solve_lmi
 from lct_opt.synth.plant import (
@@ -26,14 +31,7 @@ from lct_opt.synth.plant import (
     mixed_sensitivity,
     shift_integrator,
 )
-from lct_opt.synth.result import (
-    ControllerFile,
-    HinfResult,
-    ReductionResult,
-    load_controller,
-    make_result,
-    reduce,
-)
+from lct_opt.synth.result import HinfResult, ReductionResult, make_result, reduce
 from lct_opt.synth.riccati import RiccatiOptions, solve_riccati
 from lct_opt.synth.weights import (
     DEFAULT_WEIGHTS_FILE,
@@ -69,6 +67,7 @@ def synthesize(
     method: str = "riccati",
     weights: HinfWeights | str | Path | None = None,
     options: SynthesisOptions | None = None,
+    model: ModelData | None = None,
 ) -> HinfResult:
     """Design the mixed-sensitivity H-inf controller of the LCT azimuth loop.
 
@@ -80,6 +79,9 @@ def synthesize(
         The weights, or a weight file; the shipped ``tuning/hinf_weights.toml`` (seed §4.1)
         when omitted.
     options : SynthesisOptions, optional
+    model : ModelData, optional
+        The model whose plant the controller is designed for; the shipped model when
+        omitted. The result records the plant's hash in ``designed_for``.
 
     Returns
     -------
@@ -99,16 +101,21 @@ def synthesize(
         )
     opts = SynthesisOptions() if options is None else options
     w = weights if isinstance(weights, HinfWeights) else load_weights(weights)
-    gp = build_generalized_plant(w, opts.plant)
-    if method == "riccati":
-        return solve_riccati(gp, opts.riccati)
-    return solve_lmi(gp, opts.lmi)
+    m = load_model() if model is None else model
+    gp = build_generalized_plant(w, opts.plant, build_plant(m.plant))
+    res = solve_riccati(gp, opts.riccati) if method == "riccati" else solve_lmi(gp, opts.lmi)
+    designed_for = {
+        "plant_hash": m.plant.hash,
+        "model_hash": m.hash,
+        "model_file": display_path(m.path),
+    }
+    return dataclasses.replace(res, designed_for=designed_for)
 
 
 __all__ = [
     "DEFAULT_WEIGHTS_FILE",
     "METHODS",
-    "ControllerFile",
+    "StateSpaceController",
     "GeneralizedPlant",
     "HinfResult",
     "HinfWeights",

@@ -6,17 +6,15 @@ truncation. Must not call a synthesis backend: every figure is recomputed from t
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import control
 import numpy as np
 import scipy.linalg
 
-from lct_opt.io.atomic import atomic_write_text
+from lct_opt.controllers.feedback import StateSpaceController
 from lct_opt.io.errors import ConfigError, SynthesisError
 from lct_opt.synth.analysis import (
     Margins,
@@ -29,9 +27,6 @@ from lct_opt.synth.analysis import (
 )
 from lct_opt.synth.plant import GeneralizedPlant, mixed_sensitivity
 from lct_opt.synth.weights import HinfWeights
-
-CONTROLLER_SCHEMA = 1
-"""Version of the controller file written by :meth:`HinfResult.save`."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -46,7 +41,7 @@ class HinfResult:
 
     Attributes
     ----------
-    controller : control.StateSpace
+    controller : StateSpaceController
         K from e [deg] to u_c [V], continuous time.
     gamma : float
         Level the controller was synthesized for (the solver's certified bound), 1.
@@ -82,9 +77,12 @@ class HinfResult:
         The plant and solver options, for provenance.
     notes : tuple of str
         Things the caller should know (back-off steps, bound activity, ...).
+    designed_for : dict
+        The plant it was designed for: ``plant_hash`` (:attr:`PlantParams.hash`),
+        ``model_hash`` and ``model_file`` (as outputs name it).
     """
 
-    controller: control.StateSpace
+    controller: StateSpaceController
     gamma: float
     gamma_opt: float
     hinf_norm: float
@@ -102,29 +100,28 @@ class HinfResult:
     weights: HinfWeights | None = None
     options: dict[str, Any] = field(default_factory=dict)
     notes: tuple[str, ...] = ()
+    designed_for: dict[str, Any] = field(default_factory=dict)
 
     @property
     def order(self) -> int:
-        return int(self.controller.nstates)
+        return self.controller.order
 
     def matrices(self) -> StateSpaceData:
         """The controller's (A, B, C, D): e [deg] -> u_c [V]."""
         K = self.controller
-        return StateSpaceData(np.asarray(K.A), np.asarray(K.B), np.asarray(K.C), np.asarray(K.D))
+        return StateSpaceData(K.A, K.B, K.C, K.D)
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain JSON-able dictionary (controller matrices and metadata)."""
-        K = self.matrices()
+        """The controller file as a JSON-able dictionary (matrices and figures of merit)."""
+        return self.file_controller().to_dict()
+
+    def file_controller(self) -> StateSpaceController:
+        """The controller with the figures of merit as its metadata, as its file holds it."""
+        K = self.controller
+        return StateSpaceController(K.A, K.B, K.C, K.D, K.source, self._metadata())
+
+    def _metadata(self) -> dict[str, Any]:
         return {
-            "schema": CONTROLLER_SCHEMA,
-            "kind": "hinf_controller",
-            "time": "continuous",
-            "input": {"name": "e", "unit": "deg", "definition": "r - theta_A"},
-            "output": {"name": "u_c", "unit": "V"},
-            "A": K.A.tolist(),
-            "B": K.B.tolist(),
-            "C": K.C.tolist(),
-            "D": K.D.tolist(),
             "gamma": self.gamma,
             "gamma_opt": self.gamma_opt,
             "hinf_norm": self.hinf_norm,
@@ -142,15 +139,16 @@ class HinfResult:
             "weights": None if self.weights is None else self.weights.as_dict(),
             "options": _jsonable(self.options),
             "notes": list(self.notes),
+            "designed_for": dict(self.designed_for),
         }
 
     def to_json(self) -> str:
-        """The controller file's text (see :func:`load_controller`)."""
-        return json.dumps(self.to_dict(), indent=2, sort_keys=True, allow_nan=False)
+        """The controller file's text (see :func:`lct_opt.controllers.feedback.load_controller`)."""
+        return self.file_controller().to_json()
 
     def save(self, path: str | Path) -> Path:
-        """Write :meth:`to_json` atomically (temporary file in the same folder, then replace)."""
-        return atomic_write_text(Path(path), self.to_json() + "\n")
+        """Write the controller file atomically."""
+        return self.file_controller().save(path)
 
 
 def _num(v: float) -> float | str:
@@ -173,87 +171,6 @@ def _jsonable(x: Any) -> Any:
     if isinstance(x, np.generic):
         return _jsonable(x.item())
     return str(x)
-
-
-@dataclass(frozen=True, eq=False)
-class ControllerFile:
-    """A controller read back from a file written by :meth:`HinfResult.save`.
-
-    Attributes
-    ----------
-    A, B, C, D : ndarray
-        Continuous-time matrices, input e = r - theta_A [deg], output u_c [V].
-    metadata : dict
-        Everything else in the file (gamma, margins, weights, options, ...).
-    path : Path or None
-    """
-
-    A: np.ndarray
-    B: np.ndarray
-    C: np.ndarray
-    D: np.ndarray
-    metadata: dict[str, Any]
-    path: Path | None = None
-
-    @property
-    def ss(self) -> control.StateSpace:
-        """The controller as ``control.StateSpace`` (input "e" in deg, output "u_c" in V)."""
-        return control.ss(
-            self.A, self.B, self.C, self.D, inputs=["e"], outputs=["u_c"], name="hinf"
-        )
-
-
-def load_controller(path: str | Path) -> ControllerFile:
-    """Read a controller file (A, B, C, D lists and metadata).
-
-    Raises
-    ------
-    ConfigError
-        Naming the file and the field when the file is malformed.
-    """
-    p = Path(path)
-    try:
-        data = json.loads(p.read_text(encoding="utf-8"))
-    except FileNotFoundError as exc:
-        raise ConfigError(p, "<file>", "file not found", "check the path") from exc
-    except json.JSONDecodeError as exc:
-        raise ConfigError(
-            p, "<syntax>", f"not valid JSON ({exc})", "rewrite it with HinfResult.save"
-        ) from exc
-    if not isinstance(data, dict):
-        raise ConfigError(p, "<root>", "expected a JSON object", "rewrite it with HinfResult.save")
-    if data.get("schema") != CONTROLLER_SCHEMA:
-        raise ConfigError(
-            p,
-            "schema",
-            f"unsupported schema {data.get('schema')!r}",
-            f"use schema = {CONTROLLER_SCHEMA}",
-        )
-    mats = {}
-    for key in ("A", "B", "C", "D"):
-        if key not in data:
-            raise ConfigError(p, key, "missing", f"add the {key} matrix as a list of rows")
-        try:
-            M = np.array(data[key], dtype=float)
-        except (TypeError, ValueError) as exc:
-            raise ConfigError(p, key, "not a numeric matrix", "write a list of rows") from exc
-        if M.ndim != 2 and M.size:
-            raise ConfigError(p, key, f"expected a 2-D matrix, got {M.ndim}-D", "list of rows")
-        mats[key] = M
-    n = mats["A"].shape[0] if mats["A"].size else 0
-    A = mats["A"].reshape(n, n)
-    B = mats["B"].reshape(n, -1) if n else np.zeros((0, 1))
-    D = mats["D"].reshape(1, -1) if mats["D"].ndim < 2 else mats["D"]
-    C = mats["C"].reshape(D.shape[0], n) if n else np.zeros((D.shape[0], 0))
-    if B.shape[1] != D.shape[1]:
-        raise ConfigError(
-            p,
-            "B",
-            f"has {B.shape[1]} columns but D has {D.shape[1]}",
-            "make the input dimensions agree",
-        )
-    meta = {k: v for k, v in data.items() if k not in ("A", "B", "C", "D")}
-    return ControllerFile(A, B, C, D, meta, p)
 
 
 # --------------------------------------------------------------------------- verification
@@ -325,7 +242,7 @@ def make_result(
         L = series(Ap, Bp, Cp, np.zeros((1, 1)), *Kp)
         mg: Margins = loop_margins(L)
         gm, pm, wc = mg.gain_margin, mg.phase_margin_deg, mg.crossover
-    K = control.ss(*Kp, inputs=["e"], outputs=["u_c"], name=f"hinf_{method}")
+    K = StateSpaceController(*Kp, source=f"synthesized ({method})")
     if not stable_true:
         notes = (
             *notes,
@@ -375,7 +292,7 @@ class ReductionResult:
 
     Attributes
     ----------
-    controller : control.StateSpace
+    controller : StateSpaceController
         Reduced K, e [deg] -> u_c [V].
     order : int
         Its order.
@@ -393,7 +310,7 @@ class ReductionResult:
         Design closed loop stable with the reduced controller.
     """
 
-    controller: control.StateSpace
+    controller: StateSpaceController
     order: int
     kept_slow: int
     hankel_singular_values: np.ndarray
@@ -493,7 +410,8 @@ def reduce(
     A = scipy.linalg.block_diag(As_, Ar)
     B = np.vstack([Bs_, Br])
     C = np.hstack([Cs_, Cr])
-    Kr = control.ss(A, B, C, K.D, inputs=["e"], outputs=["u_c"], name="hinf_reduced")
+    src = result.controller.source
+    Kr = StateSpaceController(A, B, C, K.D, source=f"{src}, reduced to order {A.shape[0]}")
     if gp is None:
         popts = result.options.get("plant")
         gp = build_generalized_plant(

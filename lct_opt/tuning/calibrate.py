@@ -16,13 +16,13 @@ import numpy as np
 import scipy.optimize
 
 from lct_opt.controllers.gains import GainSet
-from lct_opt.io.atomic import atomic_write_text
 from lct_opt.loop.runs import simulate
 from lct_opt.loop.setup import setup_controller
 from lct_opt.loop.simulator import SimOptions
+from lct_opt.model.calibration import CalibrationFile
 from lct_opt.model.paper import TABLE5_ARCSEC as PAPER_TARGETS
 from lct_opt.model.paper import TUNED_LAMBDA_S
-from lct_opt.model.params import DEFAULT_CALIBRATION_FILE, ModelData
+from lct_opt.model.params import ModelData
 from lct_opt.model.scenario import load_scenario
 
 PAPER_LAMBDA = {n: TUNED_LAMBDA_S[n] for n in PAPER_TARGETS}
@@ -67,39 +67,26 @@ class CalibrationResult:
     wall_s: float
     gains: dict = dataclasses.field(default_factory=dict)
 
-    def to_toml(self, model: ModelData) -> str:
-        ach = ", ".join(f'"{k}" = {v:.6f}' for k, v in self.achieved.items())
-        tgt = ", ".join(f'"{k}" = {v:.4f}' for k, v in self.targets.items())
-        return (
-            "# Calibrated wind constants, written by `lct-opt calibrate`. Delete this file to\n"
-            "# return to the physical constants of lct_azimuth.toml.\n\n"
-            "[calibrated]\n"
-            f"k_T = {self.k_T!r}   # N m s^2/m^2 (physical {self.k_T_physical:.6g})\n"
-            f"L_u = {self.L_u!r}   # m (physical {self.L_u_physical:.6g})\n\n"
-            "[provenance]\n"
-            f"method = \"k_T and L_u fitted so that {self.controller} reproduces the paper's "
-            'mathematical-model RMS (seed §4.2 B)"\n'
-            f'controller = "{self.controller}"\n'
-            f"seeds = {self.seeds}\n"
-            f"targets_arcsec = {{ {tgt} }}\n"
-            f"achieved_arcsec = {{ {ach} }}\n"
-            f"max_relative_residual = {self.residual:.3e}\n"
-            f"converged = {'true' if self.converged else 'false'}   # both targets within 0.1 %\n"
-            f'base_model_hash = "{model.hash}"\n'
-            + "".join(
-                f"\n[provenance.gains.{n!r}]\n".replace("'", '"')
-                + "".join(f"{k} = {_toml_value(v)}\n" for k, v in g.items() if v is not None)
-                for n, g in self.gains.items()
-            )
+    def file(self, model: ModelData) -> CalibrationFile:
+        """The calibration file of this fit (``model`` is the uncalibrated model fitted on)."""
+        return CalibrationFile(
+            self.k_T,
+            self.L_u,
+            {
+                "method": f"k_T and L_u fitted so that {self.controller} reproduces the paper's "
+                "mathematical-model RMS (seed §4.2 B)",
+                "controller": self.controller,
+                "seeds": list(self.seeds),
+                "k_T_physical": self.k_T_physical,
+                "L_u_physical": self.L_u_physical,
+                "targets_arcsec": dict(self.targets),
+                "achieved_arcsec": {k: round(v, 6) for k, v in self.achieved.items()},
+                "max_relative_residual": float(f"{self.residual:.3e}"),
+                "converged": self.converged,
+                "base_model_hash": model.base_hash,
+                "gains": {n: dict(g) for n, g in self.gains.items()},
+            },
         )
-
-
-def _toml_value(v) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, str):
-        return f'"{v}"'
-    return repr(float(v))
 
 
 def _rms(
@@ -231,8 +218,6 @@ def _tune_targets(
     return out
 
 
-def write_calibration(
-    result: CalibrationResult, model: ModelData, path: str | Path = DEFAULT_CALIBRATION_FILE
-) -> Path:
-    """Write the overlay that :func:`lct_opt.model.params.load_model` applies by default."""
-    return atomic_write_text(path, result.to_toml(model))
+def write_calibration(result: CalibrationResult, model: ModelData, path: str | Path) -> Path:
+    """Write the calibration file of a fit to ``path`` (never into the package)."""
+    return result.file(model).write(path)

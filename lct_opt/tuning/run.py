@@ -1,28 +1,33 @@
-"""Tuning jobs end to end: objectives, progress bar, gain-set files and the summary table.
+"""Tuning jobs end to end: objectives, optimiser, held-out scores and the typed gain set.
 
-Owns the orchestration behind ``lct-opt tune``; optimisation is in lct_opt.tuning.optimizers
-and the file format in lct_opt.tuning.gainfile.
+Owns the orchestration behind :func:`tune` and ``lct-opt tune``: one typed
+:class:`~lct_opt.tuning.gainfile.GainSetFile` per job, written to ``--out`` with a run file
+beside it. Optimisation is in :mod:`lct_opt.tuning.optimizers`, the file format in
+:mod:`lct_opt.tuning.gainfile`, the summary table in :mod:`lct_opt.report.tuning`.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from lct_opt.controllers.gains import GainSet
-from lct_opt.io.atomic import atomic_write_text
 from lct_opt.io.progress import progress_bar
+from lct_opt.io.resources import display_path
+from lct_opt.io.runfile import write_run_file
 from lct_opt.model.paper import REQUIREMENT_ARCSEC
 from lct_opt.model.params import ModelData
 from lct_opt.model.scenario import Scenario
-from lct_opt.tuning.gainfile import gainset_document, write_gainset
+from lct_opt.tuning.gainfile import GainSetFile, Scores, make_gainset
 from lct_opt.tuning.objective import TuningObjective
-from lct_opt.tuning.optimizers import TuneResult, tune
-from lct_opt.tuning.spec import TuningSpec
+from lct_opt.tuning.optimizers import ProgressFn, TuneResult
+from lct_opt.tuning.optimizers import tune as optimise
+from lct_opt.tuning.spec import TuningSpec, load_tuning_spec
 
 
 @dataclass(frozen=True)
@@ -43,12 +48,154 @@ class TuneJob:
     robust: bool = False
 
 
-def _scores(seeds, per: dict[str, list[float]]) -> dict:
-    return {
-        "seeds": list(seeds),
-        "per_scenario": per,
-        "mean": float(np.mean([np.mean(v) for v in per.values()])),
-    }
+@dataclass(frozen=True)
+class TuneRow:
+    """One line of the tuning summary: a gain set on one of its scenarios.
+
+    Attributes
+    ----------
+    gain_set, scenario : str
+    default_heldout, tuned_heldout : float
+        Mean held-out RMS of the starting and the tuned set, arcsec.
+    train_objective : float
+        The tuned set's training objective, arcsec.
+    """
+
+    gain_set: str
+    scenario: str
+    default_heldout: float
+    tuned_heldout: float
+    train_objective: float
+
+    @property
+    def change_pct(self) -> float:
+        """Change of the held-out RMS against the starting set, % (negative is better)."""
+        return 100.0 * (self.tuned_heldout / self.default_heldout - 1.0)
+
+    @property
+    def meets(self) -> bool:
+        """Whether the tuned set meets the 3 arcsec requirement (seed §1)."""
+        return bool(self.tuned_heldout < REQUIREMENT_ARCSEC)
+
+
+@dataclass(frozen=True)
+class TuneSummary:
+    """What a batch of tuning jobs produced.
+
+    Attributes
+    ----------
+    rows : tuple of TuneRow
+    gain_sets : tuple of GainSetFile
+    files : tuple of Path
+        The gain-set files written (and the run file).
+    spec : TuningSpec
+    robust : bool
+    wall_s : float
+        Total wall time, s (run-dependent; written to the run file only).
+    """
+
+    rows: tuple[TuneRow, ...]
+    gain_sets: tuple[GainSetFile, ...]
+    files: tuple[Path, ...]
+    spec: TuningSpec
+    robust: bool
+    wall_s: float
+
+
+def _scores(seeds: Sequence[int], per: dict[str, list[float]]) -> Scores:
+    return Scores(tuple(seeds), {k: tuple(v) for k, v in per.items()})
+
+
+def tuned_gain_set(
+    res: TuneResult, obj: TuningObjective, spec: TuningSpec, base: GainSet, model: ModelData
+) -> GainSetFile:
+    """The typed gain set of one optimiser result, with its scores and provenance."""
+    return make_gainset(
+        controller=spec.controller,
+        gains=res.gains,
+        model=model,
+        scenarios=res.scenarios,
+        dt=obj.scenarios[0].dt,
+        feedback=obj.setup.hinf,
+        train=_scores(spec.train_seeds, res.train_rms),
+        heldout=_scores(spec.heldout_seeds, res.heldout_rms),
+        baseline_gains=base,
+        baseline_train=_scores(spec.train_seeds, res.baseline_train_rms),
+        baseline_heldout=_scores(spec.heldout_seeds, res.baseline_heldout_rms),
+        sampling=obj.setup.structure.sampling,
+        scenario_hashes={sc.name: sc.hash for sc in obj.scenarios},
+        spec_hash=spec.hash,
+        spec_file=display_path(spec.path) or "",
+        optimizer={
+            "method": res.method,
+            "objective": spec.objective,
+            "tuned": list(spec.names),
+            "n_evals": res.n_evals,
+            "n_grads": res.n_grads,
+            "stages": res.stages,
+            "smooth_eps_deg": spec.optimizer.smooth_eps,
+            "seed": spec.optimizer.seed,
+        },
+    )
+
+
+def tune(
+    scenarios: Scenario | Sequence[Scenario],
+    spec: TuningSpec | str | Path | None = None,
+    model: ModelData | None = None,
+    base: GainSet | None = None,
+    hinf=None,
+    checkpoint: Path | None = None,
+    resume: bool = False,
+    progress: ProgressFn | None = None,
+) -> tuple[GainSetFile, TuneResult]:
+    """Tune a gain set on one scenario (or several, by the spec's objective).
+
+    Parameters
+    ----------
+    scenarios : Scenario or sequence of Scenario
+    spec : TuningSpec or path or name, optional
+        The shipped ``dob_cpc`` spec when omitted.
+    model : ModelData, optional
+        The shipped model when omitted.
+    base : GainSet, optional
+        Starting point and the values of the parameters not tuned (shipped defaults).
+    hinf : optional
+        H-inf controller for ``hinf`` controllers (the one designed for ``model``'s plant).
+    checkpoint : Path, optional
+        Resumable optimiser state.
+    resume : bool
+    progress : callable, optional
+        Called with a dict per optimiser update (stage, evaluations, best value).
+
+    Returns
+    -------
+    (GainSetFile, TuneResult)
+        The gain set as it would be written, and the optimiser's record.
+    """
+    from lct_opt.model.params import load_model
+
+    scs = [scenarios] if isinstance(scenarios, Scenario) else list(scenarios)
+    sp = spec if isinstance(spec, TuningSpec) else load_tuning_spec(spec)
+    m = load_model() if model is None else model
+    g = GainSet() if base is None else base
+    obj = TuningObjective(sp, scs, m, g, hinf)
+    held = TuningObjective(sp, scs, m, g, hinf, seeds=sp.heldout_seeds)
+    res = optimise(obj, held, checkpoint, resume, progress)
+    return tuned_gain_set(res, obj, sp, g, m), res
+
+
+def _progress(bar, total: int, global_evals: int, t0: float) -> Callable[[dict], None]:
+    def update(info: dict) -> None:
+        done = info.get("evals", global_evals) + (
+            info.get("grads", 0) if info["stage"] == "ipopt" else 0
+        )
+        bar.n = min(done, total)
+        best = info.get("best", info.get("smoothed"))
+        bar.set_postfix_str(f'{info["stage"]} best {best:.4f}" {time.perf_counter() - t0:.0f}s')
+        bar.refresh()
+
+    return update
 
 
 def run_job(
@@ -60,57 +207,24 @@ def run_job(
     hinf=None,
     resume: bool = False,
     show_progress: bool = True,
-) -> tuple[TuneResult, Path]:
+) -> tuple[TuneResult, GainSetFile, Path]:
     """Tune one job and write ``out/<name>.json``."""
     if job.robust:
         spec = dataclasses.replace(spec, objective="worst")
-    obj = TuningObjective(spec, job.scenarios, model, base, hinf)
-    held = TuningObjective(spec, job.scenarios, model, base, hinf, seeds=spec.heldout_seeds)
     total = spec.optimizer.global_evals + spec.optimizer.ipopt_iter
     t0 = time.perf_counter()
     with progress_bar(total, f"tune {job.name}", "eval", disable=not show_progress) as bar:
-
-        def progress(info: dict) -> None:
-            done = info.get("evals", spec.optimizer.global_evals) + (
-                info.get("grads", 0) if info["stage"] == "ipopt" else 0
-            )
-            bar.n = min(done, total)
-            best = info.get("best", info.get("smoothed"))
-            bar.set_postfix_str(f'{info["stage"]} best {best:.4f}" {time.perf_counter() - t0:.0f}s')
-            bar.refresh()
-
-        res = tune(obj, held, out / ".checkpoints" / f"{job.name}.ckpt", resume, progress)
-    doc = gainset_document(
-        controller=spec.controller,
-        gains=res.gains,
-        model=model,
-        scenarios=res.scenarios,
-        scenario_hashes={sc.name: sc.hash for sc in job.scenarios},
-        dt=job.scenarios[0].dt,
-        hinf=obj.setup.hinf,
-        train=_scores(spec.train_seeds, res.train_rms),
-        heldout=_scores(spec.heldout_seeds, res.heldout_rms),
-        baseline={
-            "gains": base.as_dict(),
-            "train": _scores(spec.train_seeds, res.baseline_train_rms),
-            "heldout": _scores(spec.heldout_seeds, res.baseline_heldout_rms),
-        },
-        spec_hash=spec.hash,
-        spec_file=str(spec.path),
-        optimizer={
-            "method": res.method,
-            "objective": spec.objective,
-            "tuned": list(spec.names),
-            "n_evals": res.n_evals,
-            "n_grads": res.n_grads,
-            "stages": res.stages,
-            "smooth_eps_deg": spec.optimizer.smooth_eps,
-            "seed": spec.optimizer.seed,
-        },
-        wall_s=res.wall_s,
-        sampling=obj.setup.structure.sampling,
-    )
-    return res, write_gainset(out / f"{job.name}.json", doc)
+        gs, res = tune(
+            job.scenarios,
+            spec,
+            model,
+            base,
+            hinf,
+            out / ".checkpoints" / f"{job.name}.ckpt",
+            resume,
+            _progress(bar, total, spec.optimizer.global_evals, t0),
+        )
+    return res, gs, gs.write(out / f"{job.name}.json")
 
 
 def run_tune_jobs(
@@ -122,56 +236,34 @@ def run_tune_jobs(
     hinf=None,
     resume: bool = False,
     show_progress: bool = True,
-) -> dict:
-    """Run jobs in turn; write each gain set and ``summary.md``/``summary.csv`` (for >1)."""
-    rows, files = [], []
+) -> TuneSummary:
+    """Run jobs in turn; write each gain set and ``run.json`` (the wall times) to ``out``."""
+    rows, sets, files, timings = [], [], [], {}
     t0 = time.perf_counter()
     for job in jobs:
-        res, path = run_job(job, spec, model, base, out, hinf, resume, show_progress)
+        res, gs, path = run_job(job, spec, model, base, out, hinf, resume, show_progress)
+        sets.append(gs)
         files.append(path)
+        timings[job.name] = res.wall_s
         for sc in res.scenarios:
-            b, t = float(np.mean(res.baseline_heldout_rms[sc])), float(np.mean(res.heldout_rms[sc]))
             rows.append(
-                {
-                    "gain_set": job.name,
-                    "scenario": sc,
-                    "default_heldout": b,
-                    "tuned_heldout": t,
-                    "improvement_pct": 100 * (1 - t / b),
-                    "meets_3": bool(t < REQUIREMENT_ARCSEC),
-                    "wall_s": res.wall_s,
-                    "train_objective": res.objective,
-                }
+                TuneRow(
+                    job.name,
+                    sc,
+                    float(np.mean(res.baseline_heldout_rms[sc])),
+                    float(np.mean(res.heldout_rms[sc])),
+                    res.objective,
+                )
             )
     wall = time.perf_counter() - t0
-    head = (
-        "| gain set | scenario | default (held-out) | tuned (held-out) | change | "
-        '3" |\n|---|---|---|---|---|---|'
-    )
-    md = [
-        f"Held-out RMS over 10-20 s, arcsec, mean over seeds {list(spec.heldout_seeds)} "
-        f"(training seeds {list(spec.train_seeds)}); controller {spec.controller}; "
-        f"spec {spec.path.name if spec.path else ''}",
-        "",
-        head,
-    ]
-    for r in rows:
-        md.append(
-            f"| {r['gain_set']} | {r['scenario']} | {r['default_heldout']:.3f} | "
-            f"{r['tuned_heldout']:.3f} | {-r['improvement_pct']:+.1f} % | "
-            f"{'meets' if r['meets_3'] else 'misses'} |"
+    timings["total"] = wall
+    robust = bool(jobs and jobs[0].robust)
+    files.append(
+        write_run_file(
+            out,
+            "tune --robust" if robust else "tune",
+            timings,
+            name="run_robust.json" if robust else "run.json",
         )
-    md.append("")
-    md.append(f"Total tuning time {wall:.1f} s.")
-    text = "\n".join(md)
-    if len(rows) > 1:
-        stem = "summary" if not jobs[0].robust else "summary_robust"
-        files.append(atomic_write_text(out / f"{stem}.md", text + "\n"))
-        keys = list(rows[0])
-        csv = [",".join(keys)] + [
-            ",".join(f"{r[k]:.6g}" if isinstance(r[k], float) else str(r[k]) for k in keys)
-            for r in rows
-        ]
-        files.append(atomic_write_text(out / f"{stem}.csv", "\n".join(csv) + "\n"))
-    text += "\nwrote:\n" + "\n".join(f"  {f}" for f in files)
-    return {"json": {"rows": rows, "files": [str(f) for f in files], "wall_s": wall}, "text": text}
+    )
+    return TuneSummary(tuple(rows), tuple(sets), tuple(files), spec, robust, wall)

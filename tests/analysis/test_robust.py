@@ -356,7 +356,7 @@ def test_cli_robust_json(spec, model, capsys):
     import argparse
     import json
 
-    from lct_opt.cli.analyze import add_analysis_commands
+    from lct_opt.cli.analyze import register as add_analysis_commands
 
     ap = argparse.ArgumentParser(prog="lct-opt")
     add_analysis_commands(ap.add_subparsers(dest="command", required=True))

@@ -280,7 +280,7 @@ def test_stationary_objective_is_the_mean_and_penalises_instability(model):
 def _cli(argv: list[str]) -> int:
     import argparse
 
-    from lct_opt.cli.analyze import add_analysis_commands
+    from lct_opt.cli.analyze import register as add_analysis_commands
 
     ap = argparse.ArgumentParser(prog="lct-opt")
     add_analysis_commands(ap.add_subparsers(dest="command", required=True))

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import pytest
 
-from lct_opt.cli.sweep import add_sweep_commands
+from lct_opt.cli.sweep import register as add_sweep_commands
 from lct_opt.io.errors import ConfigError
 from lct_opt.parallel.executors import ExecutorOptions
 from lct_opt.report.sweep.page import write_report
@@ -297,27 +297,28 @@ def test_tuned_source_takes_the_nearest_paper_case(tmp_path):
     from lct_opt.model.params import load_model
     from lct_opt.studies.sweep.keys import PAPER_POINTS
     from lct_opt.studies.sweep.plan import nearest_paper_scenario
-    from lct_opt.tuning.gainfile import gainset_document, write_gainset
+    from lct_opt.tuning.gainfile import Scores, make_gainset
 
     model = load_model()
-    empty = {"seeds": [0], "per_scenario": {}, "mean": 0.0}
     lam = {}
     for k, (v, a) in enumerate(PAPER_POINTS):
         name = f"v{v:g}-a{a:g}"
         lam[name] = 0.001 * (k + 1)  # s; a different value per case, to see which was taken
-        doc = gainset_document(
+        one = Scores((0,), {name: (1.0,)})
+        gs = make_gainset(
             controller="p+lqrdob",
             gains=GainSet(lam=lam[name]),
             model=model,
             scenarios=[name],
-            scenario_hashes={},
             dt=1e-3,
-            hinf=None,
-            train=empty,
-            heldout=empty,
-            baseline={},
+            feedback=None,
+            train=one,
+            heldout=one,
+            baseline_gains=GainSet(),
+            baseline_train=one,
+            baseline_heldout=one,
         )
-        write_gainset(tmp_path / "gains" / f"{name}.json", doc)
+        gs.write(tmp_path / "gains" / f"{name}.json")
     _write(tmp_path, "base.toml", BASE)
     head, _, rest = SPEC.partition("[sweep]")
     entry = '[[controllers]]\ncontroller = "p+lqrdob"\ngains = "tuned"\ngains_dir = "gains"\n'

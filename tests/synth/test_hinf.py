@@ -146,7 +146,7 @@ def test_lmi_paper_controller_stabilizes_unshifted_plant() -> None:
 
 def test_controller_maps_deg_to_volts() -> None:
     res = solved("riccati", "lct-paper")
-    K = res.controller
+    K = res.controller.ss
     assert K.ninputs == 1 and K.noutputs == 1
     assert list(K.input_labels) == ["e"] and list(K.output_labels) == ["u_c"]
     # DC gain in V/deg is of the order of the existing P gain, 50 V/deg (seed §4.1 keeps it).

@@ -143,7 +143,7 @@ def test_export_round_trip_bit_exact(spec, model, tmp_path):
         params=spec.params[:2],
         optimizer=dataclasses.replace(spec.optimizer, global_evals=12, ipopt_iter=2),
     )
-    res, path = run_job(
+    res, _, path = run_job(
         TuneJob("v15-a6", [load_scenario("v15-a6")]),
         small,
         model,
@@ -153,14 +153,15 @@ def test_export_round_trip_bit_exact(spec, model, tmp_path):
     )
     gs = load_gainset(path, model)
     assert gs.controller == "p+lqrdob"
-    out = simulate(
-        setup_controller(gs.controller, gs.gains, gs.hinf),
-        load_scenario("v15-a6"),
-        model,
-        gs.train_seeds(),
-    )
-    assert [s.rms_arcsec for s in out.scores] == gs.recorded("v15-a6")  # to the last bit
-    assert [s.rms_arcsec for s in out.scores] == res.train_rms["v15-a6"]
+    setup = setup_controller(gs.controller, gs.gains, gs.hinf)
+    for which, seeds in (("train", gs.train_seeds), ("heldout", gs.heldout_seeds)):
+        out = simulate(setup, load_scenario("v15-a6"), model, list(seeds))
+        got = tuple(s.rms_arcsec for s in out.scores)
+        assert got == gs.recorded("v15-a6", which)  # to the last bit
+    assert list(gs.recorded("v15-a6", "train")) == res.train_rms["v15-a6"]
+    # The file is strict JSON without run-dependent facts or absolute paths.
+    text = path.read_text()
+    assert "wall_s" not in text and "NaN" not in text and str(tmp_path) not in text
 
 
 def test_gainset_refuses_other_model(spec, model, tmp_path):
@@ -169,7 +170,7 @@ def test_gainset_refuses_other_model(spec, model, tmp_path):
         params=spec.params[:1],
         optimizer=dataclasses.replace(spec.optimizer, method="ipopt", ipopt_iter=1),
     )
-    _, path = run_job(
+    _, _, path = run_job(
         TuneJob("v15-a6", [load_scenario("v15-a6")]),
         small,
         model,
@@ -178,9 +179,15 @@ def test_gainset_refuses_other_model(spec, model, tmp_path):
         show_progress=False,
     )
     other = model.replace(plant=model.plant.replace(J_A=170000.0))
-    with pytest.raises(ConfigError, match="provenance.model_hash.*--force"):
+    with pytest.raises(ConfigError, match="another model file.*--force"):
         load_gainset(path, other)
     assert load_gainset(path, other, force=True).gains.L2 > 0
+    # The same model file with another calibration is named as such.
+    cal = tmp_path / "cal.toml"
+    cal.write_text("[calibrated]\nk_T = 50.0\nL_u = 1500.0\n")
+    recal = load_model(calibration=cal)
+    with pytest.raises(ConfigError, match="same model file with another calibration"):
+        load_gainset(path, recal)
 
 
 class _Stop(Exception):

@@ -5,17 +5,15 @@ Owns the task format sent to workers and what a worker runs. Must not plan or wr
 
 from __future__ import annotations
 
-import json
 import math
-import tempfile
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
-from pathlib import Path
 
+from lct_opt.controllers.feedback import StateSpaceController
 from lct_opt.controllers.gains import GainSet
 from lct_opt.loop.runs import simulate
-from lct_opt.loop.setup import ContinuousController, setup_controller
+from lct_opt.loop.setup import setup_controller
 from lct_opt.loop.structure import Sampling
 from lct_opt.model.params import ModelData
 from lct_opt.model.scenario import Scenario
@@ -73,13 +71,13 @@ class BatchTask:
     Attributes
     ----------
     controller : str
-    hinf : ContinuousController or None
+    hinf : StateSpaceController or None
     model : ModelData
     cells : tuple of TaskCell
     """
 
     controller: str
-    hinf: ContinuousController | None
+    hinf: StateSpaceController | None
     model: ModelData
     cells: tuple[TaskCell, ...]
     sampling: Sampling | None = None
@@ -110,24 +108,14 @@ class BatchOutcome:
 
 
 def _retune(task: BatchTask, tc: TaskCell) -> tuple[GainSet, dict]:
-    """Retune ``tc.gains`` at the cell's wind (lct_opt.tuning.run.run_job); slow."""
-    from lct_opt.tuning.run import TuneJob, run_job
+    """Retune ``tc.gains`` at the cell's wind (:func:`lct_opt.tuning.run.tune`); slow."""
+    from lct_opt.tuning.run import tune
 
     if tc.retune is None:  # pragma: no cover - guarded by the caller
         raise ValueError("no tuning spec")
     spec = replace(tc.retune, controller=task.controller)
-    with tempfile.TemporaryDirectory(prefix="lct_retune_") as tmp:
-        res, path = run_job(
-            TuneJob(tc.scenario.name, [tc.scenario]),
-            spec,
-            task.model,
-            tc.gains,
-            Path(tmp),
-            hinf=task.hinf,
-            show_progress=False,
-        )
-        doc = json.loads(path.read_text(encoding="utf-8"))
-    return res.gains, doc
+    gs, res = tune(tc.scenario, spec, task.model, tc.gains, task.hinf)
+    return res.gains, gs.to_dict()
 
 
 def run_batch(task: BatchTask) -> BatchOutcome:

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from lct_opt.loop.setup import ContinuousController
+from lct_opt.controllers.feedback import StateSpaceController
 from lct_opt.loop.simulator import SimOptions
 from lct_opt.model.paper import WIND_CASES
 
@@ -65,7 +65,7 @@ def library_versions() -> dict[str, str]:
     return {"numpy": np.__version__, "scipy": scipy.__version__, "casadi": casadi.__version__}
 
 
-def hinf_hash(K: ContinuousController | None) -> str | None:
+def hinf_hash(K: StateSpaceController | None) -> str | None:
     """SHA-256 of an H-inf controller's matrices (shapes and float64 bytes), or None."""
     if K is None:
         return None

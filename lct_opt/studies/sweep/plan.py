@@ -10,10 +10,10 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from lct_opt.controllers.catalog import Controller
-from lct_opt.controllers.gains import DEFAULT_GAINS_FILE, GainSet, load_gains
+from lct_opt.controllers.gains import DEFAULT_GAINS_FILE, GainSet
 from lct_opt.io.errors import ConfigError
 from lct_opt.io.toml import file_sha256
-from lct_opt.loop.setup import ContinuousController, load_hinf
+from lct_opt.loop.setup import StateSpaceController, load_hinf
 from lct_opt.loop.structure import Sampling
 from lct_opt.model.params import ModelData
 from lct_opt.model.scenario import Scenario
@@ -28,7 +28,8 @@ from lct_opt.studies.sweep.keys import (
     source_hash,
 )
 from lct_opt.studies.sweep.spec import ControllerEntry, GainSource, SweepSpec, _display_path
-from lct_opt.tuning.gainfile import load_gainset, package_version
+from lct_opt.tuning.gainfile import package_version
+from lct_opt.tuning.sources import load_gain_ref
 
 # ------------------------------------------------------------------------------- cells
 
@@ -75,7 +76,7 @@ class ResolvedGains:
     Attributes
     ----------
     gains : GainSet
-    hinf : ContinuousController or None
+    hinf : StateSpaceController or None
         The feedback block of ``hinf*`` controllers.
     source : str
         The gain source's description (``"default"``, ``"tuned (results/gains)"``, ...).
@@ -88,7 +89,7 @@ class ResolvedGains:
     """
 
     gains: GainSet
-    hinf: ContinuousController | None
+    hinf: StateSpaceController | None
     source: str
     file: str
     file_sha256: str
@@ -120,42 +121,39 @@ class _GainResolver:
     def __init__(self, spec: SweepSpec, model: ModelData) -> None:
         self.spec = spec
         self.model = model
-        self._files: dict[tuple[str, bool], tuple[GainSet, ContinuousController | None, str]] = {}
+        self._files: dict[tuple[str, bool], tuple[GainSet, StateSpaceController | None, str]] = {}
         """(file, force) -> (gains, the file's H-inf block or None, the file's sha256)."""
-        self._hinf: dict[str, ContinuousController] = {}
+        self._hinf: dict[str, StateSpaceController] = {}
 
-    def _hinf_for(self, entry: ControllerEntry) -> ContinuousController:
+    def _hinf_for(self, entry: ControllerEntry) -> StateSpaceController:
         key = str(entry.hinf)
         if key not in self._hinf:
-            self._hinf[key] = load_hinf(entry.hinf)
+            self._hinf[key] = load_hinf(entry.hinf, self.model)
         return self._hinf[key]
 
     def _load(self, entry: ControllerEntry, path: Path, field_: str) -> tuple:
         ck = (str(path), entry.gains.force)
         if ck not in self._files:
             sha = file_sha256(path)
-            if path.suffix == ".toml":
-                self._files[ck] = (load_gains(path), None, sha)
-            else:
-                try:
-                    gs = load_gainset(path, self.model, force=entry.gains.force)
-                except ConfigError as exc:
-                    raise ConfigError(
-                        self.spec.path,
-                        field_,
-                        f"{exc.path}, field '{exc.field}': {exc.problem}",
-                        f"{exc.fix} (in a sweep spec, force = true in the entry)",
-                    ) from exc
-                if gs.controller != entry.controller:
-                    raise ConfigError(
-                        self.spec.path,
-                        field_,
-                        f"{path} was tuned for {gs.controller!r}, the entry runs "
-                        f"{entry.controller!r}",
-                        f"set controller = {gs.controller!r} or use a gain set tuned for "
-                        f"{entry.controller!r}",
-                    )
-                self._files[ck] = (gs.gains, gs.hinf, sha)
+            try:
+                lg = load_gain_ref(path, self.model, force=entry.gains.force)
+            except ConfigError as exc:
+                raise ConfigError(
+                    self.spec.path,
+                    field_,
+                    f"{exc.path}, field '{exc.field}': {exc.problem}",
+                    f"{exc.fix} (in a sweep spec, force = true in the entry)",
+                ) from exc
+            if lg.controller is not None and lg.controller != entry.controller:
+                raise ConfigError(
+                    self.spec.path,
+                    field_,
+                    f"{_display_path(path)} was tuned for {lg.controller!r}, the entry runs "
+                    f"{entry.controller!r}",
+                    f"set controller = {lg.controller!r} or use a gain set tuned for "
+                    f"{entry.controller!r}",
+                )
+            self._files[ck] = (lg.gains, lg.hinf, sha)
         return self._files[ck]
 
     def resolve(self, entry: ControllerEntry, mean_speed: float, gust: float) -> ResolvedGains:

@@ -13,11 +13,11 @@ import numpy as np
 
 from lct_opt.controllers.parameters import UNITS
 from lct_opt.io.errors import ConfigError
+from lct_opt.model.paper import REQUIREMENT_ARCSEC
 from lct_opt.model.params import ModelData
 from lct_opt.studies.sweep.keys import (
     CACHE_SCHEMA,
     NUMERICS_SOURCES,
-    REQUIREMENT_ARCSEC,
     SIM_OPTIONS,
     _finite,
     library_versions,

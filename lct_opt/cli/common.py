@@ -1,0 +1,166 @@
+"""What every ``lct-opt`` subcommand shares: exit codes, output folders, common options.
+
+Owns the exit-code table, the default output folder, the options that mean the same in every
+command (``--model``, ``--calibration``, ``--json``, the sampled-data options) and strict JSON
+printing. Must not compute anything.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+from lct_opt.io.errors import LctOptError
+
+EXIT_OK = 0
+"""Success."""
+EXIT_USAGE = 2
+"""Bad input: a malformed file, an unknown name or a bad option (the message names the file,
+the field and the fix); argparse uses it too."""
+EXIT_DIVERGED = 3
+"""``simulate``: at least one run diverged or its loop is linearly unstable."""
+EXIT_UNSTABLE_DESIGN = 4
+"""``synth``: the controller does not stabilise the true (unshifted) plant."""
+EXIT_INFEASIBLE = 5
+"""``tune``: no candidate satisfied the spec's hard constraints."""
+EXIT_REFUSED = 6
+"""``export-c``: the export was refused (an unstable discretisation at that rate)."""
+EXIT_INTERNAL = 70
+"""An internal error (a bug): one line, and the traceback under ``--debug``."""
+EXIT_INTERRUPTED = 130
+"""Interrupted (Ctrl-C); resumable work is checkpointed."""
+
+EXIT_CODES = {
+    EXIT_OK: "success",
+    EXIT_USAGE: "bad input or options (the message names the file, the field and the fix)",
+    EXIT_DIVERGED: "simulate: a run diverged or its tracking loop is linearly unstable",
+    EXIT_UNSTABLE_DESIGN: "synth: the controller does not stabilise the true plant",
+    EXIT_INFEASIBLE: "tune: no point satisfies the hard constraints",
+    EXIT_REFUSED: "export-c: export refused (unstable at that rate)",
+    EXIT_INTERNAL: "internal error (a bug; --debug prints the traceback)",
+    EXIT_INTERRUPTED: "interrupted; resume with the same command",
+}
+"""Every exit status of ``lct-opt``, as the README's table lists them."""
+
+OUT_ROOT = Path("out")
+"""Default root of every command's outputs: ``./out/<command>`` under the working directory,
+never inside the installed package or a committed folder."""
+
+
+def default_out(*parts: str) -> Path:
+    """The default output path of a command, under :data:`OUT_ROOT`."""
+    return OUT_ROOT.joinpath(*parts)
+
+
+def emit(obj: Any, as_json: bool, text: str) -> None:
+    """Print ``text``, or ``obj`` as strict JSON (non-finite numbers as null)."""
+    from lct_opt.io.atomic import dumps
+
+    print(dumps(obj) if as_json else text)
+
+
+def add_model_options(p: argparse.ArgumentParser, json_help: str = "print one JSON object") -> None:
+    """``--model``, ``--calibration`` and ``--json``."""
+    p.add_argument(
+        "--model",
+        default=None,
+        metavar="F",
+        help="model data file (default: the shipped reconstruction of the LCT azimuth axis)",
+    )
+    p.add_argument(
+        "--calibration",
+        default=None,
+        metavar="F",
+        help="calibration file of the wind constants (default: $LCT_OPT_CALIBRATION, else the "
+        "shipped calibration with the shipped model); 'none' for the physical constants",
+    )
+    p.add_argument("--json", action="store_true", help=json_help)
+
+
+def load_model_arg(args: argparse.Namespace):
+    """The model the options name."""
+    from lct_opt.model.params import load_model
+
+    cal = getattr(args, "calibration", None)
+    if cal is None:
+        return load_model(args.model)
+    return load_model(args.model, calibration=False if cal == "none" else cal)
+
+
+def add_sampling(p: argparse.ArgumentParser) -> None:
+    """The sampled-data controller options."""
+    g = p.add_argument_group("sampled-data controller (default: ideal, at the plant step)")
+    g.add_argument(
+        "--rate",
+        type=float,
+        default=None,
+        metavar="HZ",
+        help="controller rate, Hz (must divide the plant rate)",
+    )
+    g.add_argument(
+        "--delay",
+        type=nonneg_int,
+        default=0,
+        metavar="N",
+        help="measurement delay, controller periods",
+    )
+    g.add_argument(
+        "--bits-A",
+        type=nonneg_int,
+        default=0,
+        metavar="B",
+        help="antenna encoder bits per revolution (0: ideal)",
+    )
+    g.add_argument(
+        "--bits-m",
+        type=nonneg_int,
+        default=0,
+        metavar="B",
+        help="motor encoder bits per revolution (0: ideal)",
+    )
+    g.add_argument(
+        "--diff-velocity", action="store_true", help="antenna rate from differenced encoder angles"
+    )
+
+
+def sampling_from(args: argparse.Namespace, dt: float, default=None):
+    """The :class:`~lct_opt.loop.structure.Sampling` the options name, or ``default``."""
+    from lct_opt.loop.structure import Sampling
+
+    if (
+        args.rate is None
+        and not args.delay
+        and not args.bits_A
+        and not args.bits_m
+        and not args.diff_velocity
+    ):
+        return default
+    try:
+        return Sampling.at_rate(
+            args.rate, dt, args.delay, args.bits_A, args.bits_m, args.diff_velocity
+        )
+    except ValueError as exc:
+        raise LctOptError(f"--rate/--delay/--bits: {exc}") from exc
+
+
+def positive_int(text: str) -> int:
+    """An argparse type: an integer >= 1."""
+    try:
+        val = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if val < 1:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text}")
+    return val
+
+
+def nonneg_int(text: str) -> int:
+    """An argparse type: an integer >= 0."""
+    try:
+        val = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if val < 0:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text}")
+    return val
