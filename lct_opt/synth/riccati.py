@@ -117,29 +117,24 @@ class RiccatiOptions:
             )
 
 
-def _sb10_worker(conn: Any, payload: dict[str, Any]) -> None:
-    """Child process: SB10AD search, then SB10FD at each back-off level; sends one dict."""
-    try:
-        import slycot
-        from slycot.exceptions import SlycotError
-    except ImportError as exc:  # pragma: no cover - slycot is a dependency
-        conn.send({"error": f"slycot is not available ({exc}); pip install slycot", "info": -1})
-        conn.close()
-        return
+def _sb10ad_search(
+    slycot: Any, SlycotError: type, payload: dict[str, Any], out: dict[str, Any], t0: float
+) -> tuple | None:
+    """SB10AD from ``gamma_start``, raised tenfold while too small; None after a failure.
+
+    Records each rejected start in ``out["attempts"]``; on failure ``out`` gets the error.
+    """
     A, B, C, D = payload["A"], payload["B"], payload["C"], payload["D"]
     n, m, p = A.shape[0], B.shape[1], C.shape[0]
-    ncon, nmeas = payload["ncon"], payload["nmeas"]
-    out: dict[str, Any] = {"attempts": []}
     gamma = payload["gamma_start"]
-    t0 = time.perf_counter()
     while True:
         try:
             res = slycot.sb10ad(
                 n,
                 m,
                 p,
-                ncon,
-                nmeas,
+                payload["ncon"],
+                payload["nmeas"],
                 gamma,
                 A,
                 B,
@@ -159,20 +154,18 @@ def _sb10_worker(conn: Any, payload: dict[str, Any]) -> None:
             out.update(
                 error=str(exc).strip(), info=info, gamma=gamma, time_s=time.perf_counter() - t0
             )
-            conn.send(out)
-            conn.close()
-            return
-    out["search_time_s"] = time.perf_counter() - t0
-    gamma_est = float(res[0])
-    out["gamma_est"] = gamma_est
+            return None
     out["gamma_start_used"] = gamma
-    out["sb10ad"] = {
-        "Ak": res[1],
-        "Bk": res[2],
-        "Ck": res[3],
-        "Dk": res[4],
-        "rcond": np.asarray(res[9], float),
-    }
+    return res
+
+
+def _sb10fd_levels(
+    slycot: Any, SlycotError: type, payload: dict[str, Any], gamma_est: float
+) -> list[dict[str, Any]]:
+    """SB10FD at each back-off level x gamma_est: the controller, or the error, per level."""
+    A, B, C, D = payload["A"], payload["B"], payload["C"], payload["D"]
+    n, m, p = A.shape[0], B.shape[1], C.shape[0]
+    ncon, nmeas = payload["ncon"], payload["nmeas"]
     levels = []
     for lvl in payload["levels"]:
         g = lvl * gamma_est
@@ -199,10 +192,155 @@ def _sb10_worker(conn: Any, payload: dict[str, Any]) -> None:
                     "time_s": time.perf_counter() - t1,
                 }
             )
-    out["levels"] = levels
-    out["time_s"] = time.perf_counter() - t0
+    return levels
+
+
+def _sb10_worker(conn: Any, payload: dict[str, Any]) -> None:
+    """Child process: SB10AD search, then SB10FD at each back-off level; sends one dict."""
+    try:
+        import slycot
+        from slycot.exceptions import SlycotError
+    except ImportError as exc:  # pragma: no cover - slycot is a dependency
+        conn.send({"error": f"slycot is not available ({exc}); pip install slycot", "info": -1})
+        conn.close()
+        return
+    out: dict[str, Any] = {"attempts": []}
+    t0 = time.perf_counter()
+    res = _sb10ad_search(slycot, SlycotError, payload, out, t0)
+    if res is not None:
+        out["search_time_s"] = time.perf_counter() - t0
+        gamma_est = float(res[0])
+        out["gamma_est"] = gamma_est
+        out["sb10ad"] = {
+            "Ak": res[1],
+            "Bk": res[2],
+            "Ck": res[3],
+            "Dk": res[4],
+            "rcond": np.asarray(res[9], float),
+        }
+        out["levels"] = _sb10fd_levels(slycot, SlycotError, payload, gamma_est)
+        out["time_s"] = time.perf_counter() - t0
     conn.send(out)
     conn.close()
+
+
+def _payload(gp: GeneralizedPlant, opts: RiccatiOptions) -> dict[str, Any]:
+    """What the child needs: Fortran-ordered matrices, SB10AD settings, back-off levels."""
+    levels = []
+    b = opts.backoff
+    while b <= opts.max_backoff * (1 + 1e-12):
+        levels.append(b)
+        b *= opts.backoff_step
+    return {
+        "A": np.asfortranarray(gp.A),
+        "B": np.asfortranarray(gp.B),
+        "C": np.asfortranarray(gp.C),
+        "D": np.asfortranarray(gp.D),
+        "ncon": gp.nu,
+        "nmeas": gp.ny,
+        "gamma_start": opts.gamma_start,
+        "gamma_max": opts.gamma_max,
+        "gtol": opts.gtol,
+        "actol": opts.actol,
+        "job": opts.job,
+        "levels": levels if opts.backoff > 1.0 else levels[1:],
+    }
+
+
+def _search_error(out: dict[str, Any], opts: RiccatiOptions) -> SynthesisError:
+    """The error of a failed SB10AD search, naming the SLICOT condition."""
+    info = out.get("info", -1)
+    cond = SLICOT_INFO.get(info, out["error"])
+    if info in GAMMA_TOO_SMALL:
+        return SynthesisError(
+            f"SB10AD: {cond}; no admissible controller up to gamma = {out.get('gamma'):g} "
+            f"(gamma_max = {opts.gamma_max:g}): the weights cannot be met by any "
+            f"stabilizing controller at that level. Relax the weights or raise gamma_max"
+        )
+    return SynthesisError(f"SB10AD (info = {info}): {cond}")
+
+
+def _candidates(
+    out: dict[str, Any], opts: RiccatiOptions
+) -> list[tuple[float, dict[str, Any], str]]:
+    """(gamma, controller, which) in the order they are tried: SB10AD's (no back-off), SB10FD's."""
+    gamma_est = float(out["gamma_est"])
+    candidates: list[tuple[float, dict[str, Any], str]] = []
+    if opts.backoff == 1.0:
+        candidates.append((gamma_est, out["sb10ad"], "sb10ad"))
+    for lvl in out["levels"]:
+        if "error" not in lvl:
+            candidates.append((lvl["gamma"], lvl, "sb10fd"))
+    if not candidates:
+        raise SynthesisError(
+            f"SB10FD failed at every back-off level up to "
+            f"{opts.max_backoff:g} x gamma_opt = {gamma_est:g}"
+        )
+    return candidates
+
+
+def _conditioning(rc: np.ndarray, rc_ad: np.ndarray) -> dict[str, float]:
+    """SLICOT's reciprocal condition numbers of a candidate and of SB10AD's Riccati solutions."""
+    return {
+        "rcond_control_transform": float(rc[0]),
+        "rcond_measurement_transform": float(rc[1]),
+        "rcond_x_riccati": float(rc[2]),
+        "rcond_y_riccati": float(rc[3]),
+        "sb10ad_rcond_x_riccati": float(rc_ad[2]),
+        "sb10ad_rcond_y_riccati": float(rc_ad[3]),
+    }
+
+
+def _first_accepted(
+    gp: GeneralizedPlant,
+    out: dict[str, Any],
+    candidates: list[tuple[float, dict[str, Any], str]],
+    opts: RiccatiOptions,
+    wall: float,
+) -> HinfResult:
+    """Check each candidate independently; return the first accepted one, else raise."""
+    gamma_est = float(out["gamma_est"])
+    rc_ad = out["sb10ad"]["rcond"]
+    notes: list[str] = []
+    if out["attempts"]:
+        notes.append(
+            f"gamma_start raised to {out['gamma_start_used']:g} after SB10AD reported it too small"
+        )
+    last: HinfResult | None = None
+    for g, cand, which in candidates:
+        res = make_result(
+            gp,
+            cand["Ak"],
+            cand["Bk"],
+            cand["Ck"],
+            cand["Dk"],
+            gamma=g,
+            gamma_opt=gamma_est,
+            method="riccati",
+            solve_time_s=float(out.get("time_s", wall)),
+            conditioning=_conditioning(cand["rcond"], rc_ad),
+            options={
+                "plant": asdict(gp.options) if gp.options else None,
+                "solver": asdict(opts),
+                "controller_from": which,
+                "backoff_used": g / gamma_est,
+            },
+            notes=tuple(notes),
+        )
+        last = res
+        if res.stable and res.hinf_norm <= g * (1.0 + opts.verify_rtol):
+            return res
+        notes.append(
+            f"{which} at gamma = {g:.6g} rejected: stable = {res.stable}, "
+            f"recomputed norm = {res.hinf_norm:.6g}"
+        )
+    raise SynthesisError(
+        f"no SLICOT controller passed the independent check (closed loop stable and norm <= "
+        f"gamma (1 + {opts.verify_rtol:g})) up to back-off {opts.max_backoff:g}; last: "
+        f"stable = {last.stable if last else None}, norm = "
+        f"{last.hinf_norm if last else math.nan:.6g}. Try another state_scaling or a larger "
+        f"max_backoff"
+    )
 
 
 def solve_riccati(gp: GeneralizedPlant, options: RiccatiOptions | None = None) -> HinfResult:
@@ -234,99 +372,12 @@ def solve_riccati(gp: GeneralizedPlant, options: RiccatiOptions | None = None) -
     """
     opts = RiccatiOptions() if options is None else options
     check_assumptions(gp)
-    levels = []
-    b = opts.backoff
-    while b <= opts.max_backoff * (1 + 1e-12):
-        levels.append(b)
-        b *= opts.backoff_step
-    payload = {
-        "A": np.asfortranarray(gp.A),
-        "B": np.asfortranarray(gp.B),
-        "C": np.asfortranarray(gp.C),
-        "D": np.asfortranarray(gp.D),
-        "ncon": gp.nu,
-        "nmeas": gp.ny,
-        "gamma_start": opts.gamma_start,
-        "gamma_max": opts.gamma_max,
-        "gtol": opts.gtol,
-        "actol": opts.actol,
-        "job": opts.job,
-        "levels": levels if opts.backoff > 1.0 else levels[1:],
-    }
+    payload = _payload(gp, opts)
     t0 = time.perf_counter()
     out = run_with_deadline(
         _sb10_worker, payload, opts.time_limit_s, opts.start_method, what="SLICOT SB10AD/SB10FD"
     )
     wall = time.perf_counter() - t0
     if "error" in out:
-        info = out.get("info", -1)
-        cond = SLICOT_INFO.get(info, out["error"])
-        if info in GAMMA_TOO_SMALL:
-            raise SynthesisError(
-                f"SB10AD: {cond}; no admissible controller up to gamma = {out.get('gamma'):g} "
-                f"(gamma_max = {opts.gamma_max:g}): the weights cannot be met by any "
-                f"stabilizing controller at that level. Relax the weights or raise gamma_max"
-            )
-        raise SynthesisError(f"SB10AD (info = {info}): {cond}")
-    gamma_est = float(out["gamma_est"])
-    candidates: list[tuple[float, dict[str, Any], str]] = []
-    if opts.backoff == 1.0:
-        candidates.append((gamma_est, out["sb10ad"], "sb10ad"))
-    for lvl in out["levels"]:
-        if "error" not in lvl:
-            candidates.append((lvl["gamma"], lvl, "sb10fd"))
-    if not candidates:
-        raise SynthesisError(
-            f"SB10FD failed at every back-off level up to "
-            f"{opts.max_backoff:g} x gamma_opt = {gamma_est:g}"
-        )
-    rc_ad = out["sb10ad"]["rcond"]
-    notes: list[str] = []
-    if out["attempts"]:
-        notes.append(
-            f"gamma_start raised to {out['gamma_start_used']:g} after SB10AD reported it too small"
-        )
-    last: HinfResult | None = None
-    for g, cand, which in candidates:
-        rc = cand["rcond"]
-        cond = {
-            "rcond_control_transform": float(rc[0]),
-            "rcond_measurement_transform": float(rc[1]),
-            "rcond_x_riccati": float(rc[2]),
-            "rcond_y_riccati": float(rc[3]),
-            "sb10ad_rcond_x_riccati": float(rc_ad[2]),
-            "sb10ad_rcond_y_riccati": float(rc_ad[3]),
-        }
-        res = make_result(
-            gp,
-            cand["Ak"],
-            cand["Bk"],
-            cand["Ck"],
-            cand["Dk"],
-            gamma=g,
-            gamma_opt=gamma_est,
-            method="riccati",
-            solve_time_s=float(out.get("time_s", wall)),
-            conditioning=cond,
-            options={
-                "plant": asdict(gp.options) if gp.options else None,
-                "solver": asdict(opts),
-                "controller_from": which,
-                "backoff_used": g / gamma_est,
-            },
-            notes=tuple(notes),
-        )
-        last = res
-        if res.stable and res.hinf_norm <= g * (1.0 + opts.verify_rtol):
-            return res
-        notes.append(
-            f"{which} at gamma = {g:.6g} rejected: stable = {res.stable}, "
-            f"recomputed norm = {res.hinf_norm:.6g}"
-        )
-    raise SynthesisError(
-        f"no SLICOT controller passed the independent check (closed loop stable and norm <= "
-        f"gamma (1 + {opts.verify_rtol:g})) up to back-off {opts.max_backoff:g}; last: "
-        f"stable = {last.stable if last else None}, norm = "
-        f"{last.hinf_norm if last else math.nan:.6g}. Try another state_scaling or a larger "
-        f"max_backoff"
-    )
+        raise _search_error(out, opts)
+    return _first_accepted(gp, out, _candidates(out, opts), opts, wall)
