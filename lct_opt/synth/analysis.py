@@ -129,6 +129,101 @@ class NormResult:
     iterations: int
 
 
+def _sweep_grid(ev: np.ndarray) -> np.ndarray:
+    """Positive frequencies of the first sweep of :func:`hinf_norm`, rad/s.
+
+    400 log-spaced points from 1e-3 x the smallest to 1e3 x the largest pole magnitude, with
+    the poles' imaginary parts and magnitudes added.
+    """
+    mags = np.abs(ev)
+    lo = max(mags.min() * 1e-3, 1e-12)
+    hi = mags.max() * 1e3
+    grid = np.unique(
+        np.concatenate(
+            [
+                np.logspace(math.log10(lo), math.log10(hi), 400),
+                np.abs(ev.imag),
+                mags,
+            ]
+        )
+    )
+    return grid[grid > 0]
+
+
+def _local_peaks(grid: np.ndarray, sv: np.ndarray, count: int = 8) -> np.ndarray:
+    """The ``count`` highest local maxima of sv over the grid (ends included), rad/s."""
+    idx = [
+        i
+        for i in range(len(grid))
+        if (i == 0 or sv[i] >= sv[i - 1]) and (i == len(grid) - 1 or sv[i] >= sv[i + 1])
+    ]
+    idx = sorted(idx, key=lambda i: -sv[i])[:count]
+    return grid[idx]
+
+
+def _refine(f: _FreqEval, candidates: np.ndarray, best: float, wbest: float) -> tuple[float, float]:
+    """Raise (best, wbest) by bounded maximisation of sigma_max within ±5 % of each candidate."""
+    for w0 in candidates:
+        if w0 <= 0:
+            continue
+        lw = math.log(w0)
+        r = minimize_scalar(
+            lambda x: -f.sigma(math.exp(x)),
+            bounds=(lw - 0.05, lw + 0.05),
+            method="bounded",
+            options={"xatol": 1e-10},
+        )
+        val = -float(r.fun)
+        if val > best:
+            best, wbest = val, math.exp(float(r.x))
+        if f.sigma(w0) > best:
+            best, wbest = f.sigma(w0), w0
+    return best, wbest
+
+
+def _imaginary_axis_frequencies(
+    A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, g: float
+) -> np.ndarray:
+    """Sorted frequencies w > 0 where H(g) of :func:`hinf_norm` has an eigenvalue j w, rad/s.
+
+    Empty when g exceeds every singular value of the (balanced) system.
+    """
+    p, m = D.shape
+    R = g * g * np.eye(m) - D.T @ D
+    Ri = np.linalg.inv(R)
+    Ah = A + B @ Ri @ D.T @ C
+    Hm = np.block([[Ah, B @ Ri @ B.T], [-C.T @ (np.eye(p) + D @ Ri @ D.T) @ C, -Ah.T]])
+    lam = np.linalg.eigvals(Hm)
+    scale = np.maximum(1.0, np.abs(lam))
+    on_axis = lam[(np.abs(lam.real) <= 1e-9 * scale) & (lam.imag > 0)]
+    return np.sort(on_axis.imag)
+
+
+def _certify(
+    f: _FreqEval,
+    system: tuple[np.ndarray, ...],
+    best: float,
+    wbest: float,
+    rtol: float,
+    max_iter: int,
+) -> NormResult:
+    """Hamiltonian test at best (1 + rtol); refine where it fails, until it passes or stalls."""
+    A, B, C, D = system
+    Ab, Bb, Cb = _balanced(A, B, C)
+    it = 0
+    for it in range(1, max_iter + 1):  # noqa: B007
+        g = best * (1.0 + rtol) if best > 0 else rtol
+        ws = _imaginary_axis_frequencies(Ab, Bb, Cb, D, g)
+        if ws.size == 0:
+            break
+        before = best
+        cand = np.concatenate([ws, np.sqrt(ws[:-1] * ws[1:])]) if ws.size > 1 else ws
+        best, wbest = _refine(f, cand, best, wbest)
+        if best <= before * (1.0 + 0.1 * rtol):
+            break
+    return NormResult(best, wbest, it)
+
+
 def hinf_norm(
     A: np.ndarray,
     B: np.ndarray,
@@ -173,72 +268,14 @@ def hinf_norm(
     if np.any(ev.real >= 0):
         return NormResult(math.inf, float(np.abs(ev[np.argmax(ev.real)].imag)), 0)
     f = _FreqEval(A, B, C, D)
-    mags = np.abs(ev)
-    lo = max(mags.min() * 1e-3, 1e-12)
-    hi = mags.max() * 1e3
-    grid = np.unique(
-        np.concatenate(
-            [
-                np.logspace(math.log10(lo), math.log10(hi), 400),
-                np.abs(ev.imag),
-                mags,
-            ]
-        )
-    )
-    grid = grid[grid > 0]
+    grid = _sweep_grid(ev)
     sv = np.array([f.sigma(w) for w in grid])
     best, wbest = sigD, math.inf
     dc = f.sigma(0.0)
     if dc > best:
         best, wbest = dc, 0.0
-
-    def refine(candidates: np.ndarray) -> None:
-        nonlocal best, wbest
-        for w0 in candidates:
-            if w0 <= 0:
-                continue
-            lw = math.log(w0)
-            r = minimize_scalar(
-                lambda x: -f.sigma(math.exp(x)),
-                bounds=(lw - 0.05, lw + 0.05),
-                method="bounded",
-                options={"xatol": 1e-10},
-            )
-            val = -float(r.fun)
-            if val > best:
-                best, wbest = val, math.exp(float(r.x))
-            if f.sigma(w0) > best:
-                best, wbest = f.sigma(w0), w0
-
-    idx = [
-        i
-        for i in range(len(grid))
-        if (i == 0 or sv[i] >= sv[i - 1]) and (i == len(grid) - 1 or sv[i] >= sv[i + 1])
-    ]
-    idx = sorted(idx, key=lambda i: -sv[i])[:8]
-    refine(grid[idx])
-
-    Ab, Bb, Cb = _balanced(A, B, C)
-    p, m = D.shape
-    it = 0
-    for it in range(1, max_iter + 1):  # noqa: B007
-        g = best * (1.0 + rtol) if best > 0 else rtol
-        R = g * g * np.eye(m) - D.T @ D
-        Ri = np.linalg.inv(R)
-        Ah = Ab + Bb @ Ri @ D.T @ Cb
-        Hm = np.block([[Ah, Bb @ Ri @ Bb.T], [-Cb.T @ (np.eye(p) + D @ Ri @ D.T) @ Cb, -Ah.T]])
-        lam = np.linalg.eigvals(Hm)
-        scale = np.maximum(1.0, np.abs(lam))
-        on_axis = lam[(np.abs(lam.real) <= 1e-9 * scale) & (lam.imag > 0)]
-        if on_axis.size == 0:
-            break
-        ws = np.sort(on_axis.imag)
-        before = best
-        cand = np.concatenate([ws, np.sqrt(ws[:-1] * ws[1:])]) if ws.size > 1 else ws
-        refine(cand)
-        if best <= before * (1.0 + 0.1 * rtol):
-            break
-    return NormResult(best, wbest, it)
+    best, wbest = _refine(f, _local_peaks(grid, sv), best, wbest)
+    return _certify(f, (A, B, C, D), best, wbest, rtol, max_iter)
 
 
 def is_stable(A: np.ndarray, margin: float = 0.0) -> bool:
