@@ -1,7 +1,7 @@
 """H-inf synthesis: one parametrised suite that both routes (SLICOT Riccati, LMI) must pass.
 
-Mirrors lct_opt/synth/{weights,plant,analysis,riccati,lmi,result}.py. Every reference value
-says where it comes from; nothing here depends on timing.
+Mirrors lct_opt/synth/{weights,plant,analysis,riccati,lmi,lmi_df,result}.py. Every reference
+value says where it comes from; nothing here depends on timing.
 """
 
 from __future__ import annotations

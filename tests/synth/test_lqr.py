@@ -1,7 +1,7 @@
 """LQR as an SDP (LQR-DOB, seed Eq. 31) against SciPy, and ill-posed H-inf problems.
 
-Mirrors lct_opt/synth/lmi.py (lqr_lmi) and the error paths of lct_opt/synth/{weights,plant,
-riccati,lmi}.py. Every reference value says where it comes from; nothing depends on timing.
+Mirrors lct_opt/synth/lqr_sdp.py (lqr_lmi) and the error paths of lct_opt/synth/{weights,plant,
+riccati,lmi,lmi_df}.py. Every reference value says where it comes from; nothing depends on timing.
 """
 
 from __future__ import annotations
