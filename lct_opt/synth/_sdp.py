@@ -1,4 +1,4 @@
-"""Shared cvxpy plumbing of the LMI modules: lazy import, Clarabel solve, small matrix helpers.
+"""cvxpy plumbing of the LMI modules: lazy import, Clarabel solve, helpers; formulates no SDP.
 
 Owns the one place cvxpy is imported and solved with. Must not formulate a synthesis problem
 (that is :mod:`lct_opt.synth.lmi`, :mod:`lct_opt.synth.lmi_df` and

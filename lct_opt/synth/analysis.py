@@ -1,4 +1,4 @@
-"""Solver-independent checks of a synthesized loop: LFT, H-inf norm, loop margins.
+"""Solver-independent checks of a synthesized loop (LFT, H-inf norm, margins); no backend.
 
 Owns the numerics that verify a controller. Must not call a synthesis backend (no slycot,
 no cvxpy): every number here is computed from the matrices alone, with numpy and scipy.

@@ -1,4 +1,4 @@
-"""The LMI route's entry point: bounded-real-lemma H-inf synthesis in Scherer's variables.
+"""H-inf synthesis by LMIs: the entry point and Scherer's general structure; no DF route here.
 
 Owns :func:`solve_lmi` (frequency scaling, choice of structure, the independent acceptance
 check) and the ``general`` structure: the full-order output-feedback SDP in Scherer's change of

@@ -1,4 +1,4 @@
-"""The disturbance-feedforward LMI route: full-information H-inf LMIs realised by an observer.
+"""The disturbance-feedforward LMI route (FI LMIs, observer realisation); builds no HinfResult.
 
 Owns the applicability test, the full-information SDP and its re-whitened passes, their
 independent check, the back-off and the observer-based controller. Must not call SLICOT, undo

@@ -1,4 +1,4 @@
-"""LQR as a semidefinite programme (cvxpy + Clarabel), with exact rescaling and the ARE check.
+"""LQR as a semidefinite programme (cvxpy + Clarabel) with its ARE check; no H-inf, no SLICOT.
 
 Owns :func:`lqr_lmi`, its scaled H2-form SDP and the ARE residual. Must not do H-inf synthesis
 (that is :mod:`lct_opt.synth.lmi`) and must not call SLICOT; SciPy is used only for the exact

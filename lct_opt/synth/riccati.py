@@ -1,4 +1,4 @@
-"""The Riccati route: SLICOT SB10AD (gamma search) and SB10FD (fixed gamma) via slycot.
+"""The Riccati route: SLICOT SB10AD/SB10FD in a child process; computes no figure of merit.
 
 Owns the slycot calls, the child process that bounds their run time, and the back-off. Must not
 compute figures of merit (that is :mod:`lct_opt.synth.result`, independent of SLICOT).
