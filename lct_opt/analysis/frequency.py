@@ -9,12 +9,16 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import scipy.linalg
 from scipy.optimize import brentq
 
 from lct_opt.analysis.margins import Margins, loop_margins
+
+if TYPE_CHECKING:
+    from lct_opt.loop.linearize import DiscreteLoop
 
 N_GRID = 4000
 """Log-spaced grid points from :data:`OMEGA_MIN` to Nyquist, before local refinement."""
@@ -286,6 +290,62 @@ def _dob_rows(setup, loop, gains) -> tuple[np.ndarray, np.ndarray]:
     return row_dhat, row_tdo
 
 
+@dataclass(frozen=True, eq=False)
+class _LoopResponse:
+    """Frequency responses of one discrete fine-tracking loop at frequencies x (rad/s)."""
+
+    loop: DiscreteLoop
+    dt: float
+
+    def _z(self, x: np.ndarray) -> np.ndarray:
+        return np.exp(1j * np.asarray(x, dtype=float) * self.dt)
+
+    def loop_gain(self, x: np.ndarray) -> np.ndarray:
+        """``L = -K(z) P_y(z)``, broken at the plant input u_c, 1."""
+        loop, z = self.loop, self._z(x)
+        P = state_space_response(loop.Ad, loop.Bu, loop.Cy, np.zeros((3, 1)), z)
+        if loop.Ac.shape[0]:
+            K = state_space_response(loop.Ac, loop.Bc, loop.Cc, loop.Dc, z)
+        else:
+            K = np.broadcast_to(loop.Dc.astype(complex), (z.size, *loop.Dc.shape))
+        return -(K @ P)[:, 0, 0]
+
+    def from_torque(self, x: np.ndarray, row: np.ndarray) -> np.ndarray:
+        """Closed-loop transfer from wind torque to the output ``row @ state``, per N m."""
+        loop = self.loop
+        return state_space_response(loop.A, loop.Bd, row, np.zeros((1, 1)), self._z(x))[:, 0, 0]
+
+
+def _dc_from_torque(loop: DiscreteLoop, row: np.ndarray) -> float:
+    """DC gain from wind torque to ``row @ state`` of a stable closed loop, per N m."""
+    I_A = np.eye(loop.A.shape[0])
+    return float((row @ np.linalg.solve(I_A - loop.A, loop.Bd)).item())
+
+
+def _dob_bandwidth(
+    setup, model, response: _LoopResponse, omega: np.ndarray, stable: bool
+) -> DobBandwidth:
+    """Analytic and closed-loop -3 dB bandwidths of the DOB estimate (NaN when unstable)."""
+    g = setup.gains
+    loop = response.loop
+    row_dhat, row_tdo = _dob_rows(setup, loop, g)
+    a = g.L2 / model.plant.J_A
+    if stable:
+        dc_tdo = _dc_from_torque(loop, row_tdo)
+        dc_dhat = _dc_from_torque(loop, row_dhat)
+        bw_tdo = _minus_3db(lambda x: response.from_torque(x, row_tdo), dc_tdo, omega)
+        bw_dhat = _minus_3db(lambda x: response.from_torque(x, row_dhat), dc_dhat, omega)
+    else:
+        dc_tdo, bw_tdo, bw_dhat = math.nan, math.nan, math.nan
+    return DobBandwidth(
+        d_hat_analytic=float(a),
+        T_do_analytic=dob_bandwidth_analytic(a, g.lam),
+        d_hat_loop=bw_dhat,
+        T_do_loop=bw_tdo,
+        T_do_dc=dc_tdo,
+    )
+
+
 def analyze_controller(
     setup, model, dt: float = 1e-3, label: str | None = None, omega: np.ndarray | None = None
 ) -> FrequencyAnalysis:
@@ -315,55 +375,17 @@ def analyze_controller(
     if omega is None:
         omega = frequency_grid(dt, _pole_frequencies([loop.Ad, loop.Ac, loop.A], dt))
     w = np.asarray(omega, dtype=float)
-    n_c = loop.Ac.shape[0]
-
-    def Lfun(x: np.ndarray) -> np.ndarray:
-        z = np.exp(1j * np.asarray(x, dtype=float) * dt)
-        P = state_space_response(loop.Ad, loop.Bu, loop.Cy, np.zeros((3, 1)), z)
-        if n_c:
-            K = state_space_response(loop.Ac, loop.Bc, loop.Cc, loop.Dc, z)
-        else:
-            K = np.broadcast_to(loop.Dc.astype(complex), (z.size, *loop.Dc.shape))
-        return -(K @ P)[:, 0, 0]
-
-    def Hd(x: np.ndarray, row: np.ndarray) -> np.ndarray:
-        z = np.exp(1j * np.asarray(x, dtype=float) * dt)
-        return state_space_response(loop.A, loop.Bd, row, np.zeros((1, 1)), z)[:, 0, 0]
-
-    Lw = Lfun(w)
+    response = _LoopResponse(loop, dt)
+    Lw = response.loop_gain(w)
     S = 1.0 / (1.0 + Lw)
     T = Lw * S
-    Tde = 1e3 * Hd(w, loop.Ce)
+    Tde = 1e3 * response.from_torque(w, loop.Ce)
     rho = loop.spectral_radius
     stable = rho < 1.0
-    n = loop.A.shape[0]
-    I_A = np.eye(n)
-    dc = (
-        float((1e3 * loop.Ce @ np.linalg.solve(I_A - loop.A, loop.Bd)).item())
-        if stable
-        else math.nan
-    )
+    dc = _dc_from_torque(loop, 1e3 * loop.Ce) if stable else math.nan
     k = int(np.argmax(np.abs(Tde)))
-    margins = loop_margins(Lfun, dt, w)
-    dob = None
-    if setup.structure.feedforward:
-        g = setup.gains
-        row_dhat, row_tdo = _dob_rows(setup, loop, g)
-        a = g.L2 / model.plant.J_A
-        if stable:
-            dc_tdo = float((row_tdo @ np.linalg.solve(I_A - loop.A, loop.Bd)).item())
-            dc_dhat = float((row_dhat @ np.linalg.solve(I_A - loop.A, loop.Bd)).item())
-            bw_tdo = _minus_3db(lambda x: Hd(x, row_tdo), dc_tdo, w)
-            bw_dhat = _minus_3db(lambda x: Hd(x, row_dhat), dc_dhat, w)
-        else:
-            dc_tdo, bw_tdo, bw_dhat = math.nan, math.nan, math.nan
-        dob = DobBandwidth(
-            d_hat_analytic=float(a),
-            T_do_analytic=dob_bandwidth_analytic(a, g.lam),
-            d_hat_loop=bw_dhat,
-            T_do_loop=bw_tdo,
-            T_do_dc=dc_tdo,
-        )
+    margins = loop_margins(response.loop_gain, dt, w)
+    dob = _dob_bandwidth(setup, model, response, w, stable) if setup.structure.feedforward else None
     return FrequencyAnalysis(
         controller=setup.name,
         label=label or setup.name,

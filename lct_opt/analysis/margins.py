@@ -1,6 +1,6 @@
 """Loop margins of a discrete loop gain, with every crossing refined.
 
-Owns gain, phase, modulus and delay margins. Must not build loops or plot.
+Owns gain, phase and modulus margins. Must not build loops or plot.
 """
 
 from __future__ import annotations
@@ -68,6 +68,64 @@ def _phase_margin(Lw: complex) -> float:
     return float(np.remainder(np.degrees(np.angle(Lw)), 360.0) - 180.0)
 
 
+def _crossings(
+    one: Callable[[float], complex], w: np.ndarray, Lw: np.ndarray, L_nyq: complex, w_nyq: float
+) -> tuple[list[float], list[float]]:
+    """Unit-gain crossings and negative-real-axis crossings, rad/s, each refined by Brent.
+
+    The Nyquist point ``z = -1`` counts as a phase crossing when L is real and negative there.
+    """
+    gc: list[float] = []
+    lg = np.log(np.abs(Lw))
+    for i in np.flatnonzero(np.sign(lg[:-1]) * np.sign(lg[1:]) < 0):
+        gc.append(brentq(lambda x: math.log(abs(one(x))), w[i], w[i + 1], xtol=1e-14, rtol=1e-15))
+    pc: list[float] = []
+    im = Lw.imag
+    for i in np.flatnonzero(np.sign(im[:-1]) * np.sign(im[1:]) < 0):
+        x = brentq(lambda x: one(x).imag, w[i], w[i + 1], xtol=1e-14, rtol=1e-15)
+        if one(x).real < 0:
+            pc.append(x)
+    if L_nyq.real < 0 and abs(L_nyq.imag) <= 1e-9 * abs(L_nyq):
+        pc.append(w_nyq)
+    return gc, pc
+
+
+def _modulus_margin(
+    one: Callable[[float], complex], w: np.ndarray, Lw: np.ndarray, L_nyq: complex, w_nyq: float
+) -> tuple[float, float]:
+    """``(min |1 + L|, where)`` (1, rad/s): the grid minimum refined in log omega, and Nyquist."""
+    dist = np.abs(1.0 + Lw)
+    k = int(np.argmin(dist))
+    lo, hi = w[max(k - 1, 0)], w[min(k + 1, w.size - 1)]
+    w_ms, d_ms = float(w[k]), float(dist[k])
+    if hi > lo:
+        res = minimize_scalar(
+            lambda t: abs(1.0 + one(math.exp(t))),
+            bounds=(math.log(lo), math.log(hi)),
+            method="bounded",
+            options={"xatol": 1e-12},
+        )
+        if res.fun < d_ms:
+            w_ms, d_ms = float(math.exp(res.x)), float(res.fun)
+    d_nyq = abs(1.0 + L_nyq)
+    if d_nyq < d_ms:
+        w_ms, d_ms = w_nyq, d_nyq
+    return d_ms, w_ms
+
+
+def _closest(
+    margins: list[float],
+    crossings: list[float],
+    distance: Callable[[list[float]], np.ndarray],
+    none: float,
+) -> tuple[float, float]:
+    """The margin nearest to critical by ``distance`` and its crossing; ``(none, NaN)`` if none."""
+    if not margins:
+        return none, math.nan
+    j = int(np.argmin(distance(margins)))
+    return margins[j], crossings[j]
+
+
 def loop_margins(L: Callable[[np.ndarray], np.ndarray], dt: float, omega: np.ndarray) -> Margins:
     """Margins of a scalar discrete loop from its frequency response, crossings refined.
 
@@ -96,50 +154,14 @@ def loop_margins(L: Callable[[np.ndarray], np.ndarray], dt: float, omega: np.nda
     def one(x: float) -> complex:
         return complex(L(np.array([x]))[0])
 
-    gc: list[float] = []
-    lg = np.log(np.abs(Lw))
-    for i in np.flatnonzero(np.sign(lg[:-1]) * np.sign(lg[1:]) < 0):
-        gc.append(brentq(lambda x: math.log(abs(one(x))), w[i], w[i + 1], xtol=1e-14, rtol=1e-15))
-    pc: list[float] = []
-    im = Lw.imag
-    for i in np.flatnonzero(np.sign(im[:-1]) * np.sign(im[1:]) < 0):
-        x = brentq(lambda x: one(x).imag, w[i], w[i + 1], xtol=1e-14, rtol=1e-15)
-        if one(x).real < 0:
-            pc.append(x)
     w_nyq = math.pi / dt
     L_nyq = one(w_nyq)
-    if L_nyq.real < 0 and abs(L_nyq.imag) <= 1e-9 * abs(L_nyq):
-        pc.append(w_nyq)
+    gc, pc = _crossings(one, w, Lw, L_nyq, w_nyq)
     gms = [1.0 / abs(one(x)) for x in pc]
     pms = [_phase_margin(one(x)) for x in gc]
-
-    dist = np.abs(1.0 + Lw)
-    k = int(np.argmin(dist))
-    lo, hi = w[max(k - 1, 0)], w[min(k + 1, w.size - 1)]
-    w_ms, d_ms = float(w[k]), float(dist[k])
-    if hi > lo:
-        res = minimize_scalar(
-            lambda t: abs(1.0 + one(math.exp(t))),
-            bounds=(math.log(lo), math.log(hi)),
-            method="bounded",
-            options={"xatol": 1e-12},
-        )
-        if res.fun < d_ms:
-            w_ms, d_ms = float(math.exp(res.x)), float(res.fun)
-    d_nyq = abs(1.0 + L_nyq)
-    if d_nyq < d_ms:
-        w_ms, d_ms = w_nyq, d_nyq
-
-    if gms:
-        j = int(np.argmin(np.abs(np.log(gms))))
-        gm, wpc = gms[j], pc[j]
-    else:
-        gm, wpc = math.inf, math.nan
-    if pms:
-        j = int(np.argmin(np.abs(pms)))
-        pm, wgc = pms[j], gc[j]
-    else:
-        pm, wgc = math.inf, math.nan
+    d_ms, w_ms = _modulus_margin(one, w, Lw, L_nyq, w_nyq)
+    gm, wpc = _closest(gms, pc, lambda m: np.abs(np.log(m)), math.inf)
+    pm, wgc = _closest(pms, gc, np.abs, math.inf)
     return Margins(
         gain_margin=float(gm),
         phase_crossover=float(wpc),
