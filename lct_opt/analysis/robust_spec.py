@@ -227,6 +227,162 @@ def _pair(tab: Fields, key: str, unit: str) -> tuple[float, float]:
     return lo, hi
 
 
+def _raw(tab: Fields, key: str, default: list) -> object:
+    """A raw value (Fields has no list accessor), its key marked used; ``default`` if absent."""
+    tab._used.add(key)
+    return tab.data.get(key, default)
+
+
+def _read_meta(root: Fields) -> str:
+    """``[meta]``: the spec's name (schema 1)."""
+    meta = root.table("meta")
+    name = meta.string("name")
+    schema = meta.integer("schema")
+    if schema != 1:
+        raise meta.error("schema", f"unsupported schema {schema}", "use schema = 1")
+    meta.string("description", default="")
+    meta.reject_unknown()
+    return name
+
+
+@dataclass(frozen=True)
+class _Sampling:
+    """The ``[sampling]`` table (see :class:`RobustSpec`)."""
+
+    samples: int
+    seed: int
+    batch: int
+
+
+def _read_sampling(root: Fields) -> _Sampling:
+    smp = root.table("sampling")
+    samples = smp.integer("samples")
+    if samples < 1:
+        raise smp.error("samples", "must be >= 1", "sample at least one plant")
+    seed = smp.integer("seed")
+    batch = smp.integer("batch", default=8)
+    if batch < 1:
+        raise smp.error("batch", "must be >= 1", "put at least one plant in a task")
+    smp.reject_unknown()
+    return _Sampling(samples, seed, batch)
+
+
+@dataclass(frozen=True)
+class _Evaluation:
+    """The ``[evaluation]`` table (see :class:`RobustSpec`)."""
+
+    scenarios: tuple[str, ...]
+    seeds: tuple[int, ...]
+    simulate: bool
+    torque: str
+    requirement_arcsec: float
+    controllers: tuple[str, ...]
+
+
+def _is_seed(s: object) -> bool:
+    return isinstance(s, int) and not isinstance(s, bool) and s >= 0
+
+
+def _read_evaluation(root: Fields) -> _Evaluation:
+    ev = root.table("evaluation")
+    scen = _raw(ev, "scenarios", ["v15-a6"])
+    if not (isinstance(scen, list) and scen and all(isinstance(s, str) for s in scen)):
+        raise ev.error(
+            "scenarios",
+            f"expected a non-empty list of names, got {scen!r}",
+            'write e.g. scenarios = ["v15-a6"]',
+        )
+    seeds = _raw(ev, "seeds", [0])
+    if not (isinstance(seeds, list) and seeds and all(_is_seed(s) for s in seeds)):
+        raise ev.error(
+            "seeds",
+            f"expected a non-empty list of integers >= 0, got {seeds!r}",
+            "write e.g. seeds = [0, 1]",
+        )
+    simulate = ev.boolean("simulate", True)
+    torque = ev.string("torque", default="linear", choices=("linear", "quadratic"))
+    req = ev.number("requirement_arcsec", default=3.0, positive=True, unit="arcsec")
+    ctrls = _raw(ev, "controllers", list(CONTROLLER_NAMES))
+    if not (isinstance(ctrls, list) and ctrls and all(c in CONTROLLER_NAMES for c in ctrls)):
+        raise ev.error(
+            "controllers",
+            f"expected a list of controller names, got {ctrls!r}",
+            f"use names from {', '.join(CONTROLLER_NAMES)}",
+        )
+    ev.reject_unknown()
+    return _Evaluation(tuple(scen), tuple(seeds), simulate, torque, req, tuple(ctrls))
+
+
+def _read_range(sub: Fields, key: str) -> ParamRange:
+    """One ``[ranges.<parameter>]`` table: ``relative = fraction`` or ``low`` and ``high``."""
+    for k in sub.data:
+        if k not in ("relative", "low", "high", "source"):
+            raise sub.error(
+                k, "unknown field", "give relative = fraction, or low and high (and source)"
+            )
+    src = sub.string("source", default="")
+    if "relative" in sub.data:
+        spread = sub.number("relative", nonneg=True, unit="1 (fraction)")
+        if spread >= 1.0:
+            raise sub.error(
+                "relative",
+                f"{spread} would allow a non-positive value",
+                "give a fraction below 1 (0.2 for +-20 %)",
+            )
+        if "low" in sub.data or "high" in sub.data:
+            raise sub.error(
+                "relative",
+                "both relative and low/high given",
+                "give either relative = fraction or low and high",
+            )
+        rng = ParamRange(key, "relative", spread, source=src)
+    else:
+        lo = sub.number("low")
+        hi = sub.number("high")
+        if hi < lo:
+            raise sub.error("high", f"{hi} is below low = {lo}", "make low <= high")
+        try:
+            rng = ParamRange(key, "absolute", 0.0, lo, hi, src)
+        except ValueError as exc:
+            raise sub.error("low", str(exc), "give a positive range") from exc
+    sub.reject_unknown()
+    return rng
+
+
+def _read_ranges(root: Fields) -> tuple[ParamRange, ...]:
+    """``[ranges]``: one sub-table per plant parameter, in file order."""
+    rt = root.table("ranges")
+    ranges: list[ParamRange] = []
+    for key in list(rt.data):
+        if key not in PLANT_FIELDS:
+            raise rt.error(key, "not a plant parameter", f"use one of {', '.join(PLANT_FIELDS)}")
+        ranges.append(_read_range(rt.table(key), key))
+    rt.reject_unknown()
+    return tuple(ranges)
+
+
+def _read_extra_mode(root: Fields) -> ExtraModeSpec:
+    """``[extra_mode]`` (optional): the unmodelled mode's ranges; disabled when absent."""
+    em = root.table("extra_mode", required=False)
+    if not em.data:
+        return ExtraModeSpec(enabled=False)
+    enabled = em.boolean("enabled", True)
+    f = _pair(em, "f_hz", "Hz")
+    z = _pair(em, "zeta", "1")
+    ph = _pair(em, "participation", "1")
+    src = em.string("source", default="")
+    em.reject_unknown()
+    try:
+        return ExtraModeSpec(enabled, f, z, ph, src)
+    except ValueError as exc:
+        field_name = str(exc).split(":", 1)[0]
+        raise em.error(
+            field_name.split(".")[-1],
+            str(exc),
+            "f_hz > 0, 0 < zeta < 1, 0 <= participation <= 1",
+        ) from exc
+
+
 def load_robust_spec(path: str | Path | None = None) -> RobustSpec:
     """Load a robustness spec (TOML); the shipped ``tuning/robust.toml`` by default.
 
@@ -237,129 +393,24 @@ def load_robust_spec(path: str | Path | None = None) -> RobustSpec:
     """
     p = DEFAULT_ROBUST_FILE if path is None else resources.resolve(path, "tuning", "robust spec")
     root = Fields(load_toml(p), p)
-    meta = root.table("meta")
-    name = meta.string("name")
-    schema = meta.integer("schema")
-    if schema != 1:
-        raise meta.error("schema", f"unsupported schema {schema}", "use schema = 1")
-    meta.string("description", default="")
-    meta.reject_unknown()
-
-    smp = root.table("sampling")
-    samples = smp.integer("samples")
-    if samples < 1:
-        raise smp.error("samples", "must be >= 1", "sample at least one plant")
-    seed = smp.integer("seed")
-    batch = smp.integer("batch", default=8)
-    if batch < 1:
-        raise smp.error("batch", "must be >= 1", "put at least one plant in a task")
-    smp.reject_unknown()
-
-    ev = root.table("evaluation")
-    scen = ev.data.get("scenarios", ["v15-a6"])
-    ev._used.add("scenarios")
-    if not (isinstance(scen, list) and scen and all(isinstance(s, str) for s in scen)):
-        raise ev.error(
-            "scenarios",
-            f"expected a non-empty list of names, got {scen!r}",
-            'write e.g. scenarios = ["v15-a6"]',
-        )
-    seeds = ev.data.get("seeds", [0])
-    ev._used.add("seeds")
-    if not (
-        isinstance(seeds, list)
-        and seeds
-        and all(isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in seeds)
-    ):
-        raise ev.error(
-            "seeds",
-            f"expected a non-empty list of integers >= 0, got {seeds!r}",
-            "write e.g. seeds = [0, 1]",
-        )
-    simulate = ev.boolean("simulate", True)
-    torque = ev.string("torque", default="linear", choices=("linear", "quadratic"))
-    req = ev.number("requirement_arcsec", default=3.0, positive=True, unit="arcsec")
-    ctrls = ev.data.get("controllers", list(CONTROLLER_NAMES))
-    ev._used.add("controllers")
-    if not (isinstance(ctrls, list) and ctrls and all(c in CONTROLLER_NAMES for c in ctrls)):
-        raise ev.error(
-            "controllers",
-            f"expected a list of controller names, got {ctrls!r}",
-            f"use names from {', '.join(CONTROLLER_NAMES)}",
-        )
-    ev.reject_unknown()
-
-    rt = root.table("ranges")
-    ranges: list[ParamRange] = []
-    for key in list(rt.data):
-        if key not in PLANT_FIELDS:
-            raise rt.error(key, "not a plant parameter", f"use one of {', '.join(PLANT_FIELDS)}")
-        sub = rt.table(key)
-        for k in sub.data:
-            if k not in ("relative", "low", "high", "source"):
-                raise sub.error(
-                    k, "unknown field", "give relative = fraction, or low and high (and source)"
-                )
-        src = sub.string("source", default="")
-        if "relative" in sub.data:
-            spread = sub.number("relative", nonneg=True, unit="1 (fraction)")
-            if spread >= 1.0:
-                raise sub.error(
-                    "relative",
-                    f"{spread} would allow a non-positive value",
-                    "give a fraction below 1 (0.2 for +-20 %)",
-                )
-            if "low" in sub.data or "high" in sub.data:
-                raise sub.error(
-                    "relative",
-                    "both relative and low/high given",
-                    "give either relative = fraction or low and high",
-                )
-            ranges.append(ParamRange(key, "relative", spread, source=src))
-        else:
-            lo = sub.number("low")
-            hi = sub.number("high")
-            if hi < lo:
-                raise sub.error("high", f"{hi} is below low = {lo}", "make low <= high")
-            try:
-                ranges.append(ParamRange(key, "absolute", 0.0, lo, hi, src))
-            except ValueError as exc:
-                raise sub.error("low", str(exc), "give a positive range") from exc
-        sub.reject_unknown()
-    rt.reject_unknown()
-
-    em = root.table("extra_mode", required=False)
-    if em.data:
-        enabled = em.boolean("enabled", True)
-        f = _pair(em, "f_hz", "Hz")
-        z = _pair(em, "zeta", "1")
-        ph = _pair(em, "participation", "1")
-        src = em.string("source", default="")
-        em.reject_unknown()
-        try:
-            extra = ExtraModeSpec(enabled, f, z, ph, src)
-        except ValueError as exc:
-            field_name = str(exc).split(":", 1)[0]
-            raise em.error(
-                field_name.split(".")[-1],
-                str(exc),
-                "f_hz > 0, 0 < zeta < 1, 0 <= participation <= 1",
-            ) from exc
-    else:
-        extra = ExtraModeSpec(enabled=False)
+    name = _read_meta(root)
+    smp = _read_sampling(root)
+    ev = _read_evaluation(root)
+    ranges = _read_ranges(root)
+    extra = _read_extra_mode(root)
     root.reject_unknown()
     return RobustSpec(
         name=name,
-        samples=samples,
-        seed=seed,
-        batch=batch,
-        scenarios=tuple(scen),
-        seeds=tuple(seeds),
-        simulate=simulate,
-        torque=torque,
-        requirement_arcsec=req,
-        controllers=tuple(ctrls),
-        ranges=tuple(ranges),
+        samples=smp.samples,
+        seed=smp.seed,
+        batch=smp.batch,
+        scenarios=ev.scenarios,
+        seeds=ev.seeds,
+        simulate=ev.simulate,
+        torque=ev.torque,
+        requirement_arcsec=ev.requirement_arcsec,
+        controllers=ev.controllers,
+        ranges=ranges,
         extra_mode=extra,
         path=p,
     )
