@@ -1,7 +1,8 @@
 """Robustness Monte Carlo: sampled true plants against controllers built on the nominal model.
 
-Owns scoring each plant (linear stability, exact stationary RMS, simulated RMS), the
-statistics and a robust tuning objective. Must not tune or render.
+Owns scoring each plant (linear stability, exact stationary RMS, simulated RMS), the run
+over every plant and a robust tuning objective. Must not tune or render. The typed results and
+their statistics live in lct_opt.analysis.robust_result (re-exported here).
 """
 
 from __future__ import annotations
@@ -20,87 +21,35 @@ from lct_opt.analysis.robust_plants import (
     plant_with_extra_mode,
     sample_plants,
 )
+from lct_opt.analysis.robust_result import (
+    METRICS,
+    RobustResult,
+    RobustStats,
+    SampleResult,
+    _quantile,
+)
 from lct_opt.analysis.robust_spec import RobustSpec
 from lct_opt.analysis.sampled_wind import sampled_wind
-from lct_opt.analysis.stationary import UNSTABLE_COST, stationary_error
+from lct_opt.analysis.stationary import UNSTABLE_COST, StationaryRMS, stationary_error
 from lct_opt.loop.structure import N_PLANT
 from lct_opt.model.scenario import Scenario
 from lct_opt.parallel.executors import Executor, ExecutorOptions, make_executor
 
+__all__ = [
+    "METRICS",
+    "STATISTICS",
+    "RobustResult",
+    "RobustStats",
+    "SampleResult",
+    "robust_objective",
+    "run_robust",
+]
+
 STATISTICS = ("mean", "p90", "worst")
 """Aggregates :func:`robust_objective` offers over the sampled plants."""
 
-METRICS = ("stationary", "simulated")
-"""Per-plant RMS figures: exact stationary (linear loop) or simulated (compiled simulator)."""
-
 
 # ------------------------------------------------------------------------ evaluation
-
-
-@dataclass(frozen=True)
-class SampleResult:
-    """Scores of one controller on one sampled plant.
-
-    Attributes
-    ----------
-    index : int
-        Sample number (-1: the nominal plant).
-    values : dict
-        Sampled parameter values, SI units (and ``mode3_*`` for the extra mode).
-    stable_7 : bool
-        Linear fine-tracking loop on the 7-state sampled plant stable.
-    spectral_radius_7 : float
-        Of that loop, 1.
-    stable : bool
-        Linear loop on the true plant (with the extra mode when sampled) stable.
-    spectral_radius : float
-        Of that loop, 1.
-    stationary_rms : float
-        Exact stationary RMS on the true plant, mean over scenarios, arcsec (inf if unstable).
-    stationary_rms_7 : float
-        The same on the 7-state plant, arcsec.
-    sim_rms : tuple of float
-        Simulated window RMS per (scenario, seed), scenario-major, arcsec (NaN where
-        diverged; empty when the spec does not simulate).
-    sim_diverged : tuple of bool
-        Per (scenario, seed).
-    sim_has_extra_mode : bool
-        The simulated runs had the sampled extra mode in their plant (9 states); False
-        when the plant has none or nothing was simulated.
-    """
-
-    index: int
-    values: dict[str, float]
-    stable_7: bool
-    spectral_radius_7: float
-    stable: bool
-    spectral_radius: float
-    stationary_rms: float
-    stationary_rms_7: float
-    sim_rms: tuple[float, ...] = ()
-    sim_diverged: tuple[bool, ...] = ()
-    sim_has_extra_mode: bool = False
-
-    @property
-    def simulated(self) -> bool:
-        return bool(self.sim_rms)
-
-    @property
-    def sim_mean(self) -> float:
-        """Mean simulated RMS over (scenario, seed), arcsec; inf if any run diverged."""
-        if not self.sim_rms:
-            return math.nan
-        if any(self.sim_diverged):
-            return math.inf
-        return float(np.mean(self.sim_rms))
-
-    def metric(self, name: str) -> float:
-        """Per-plant RMS for ``"stationary"`` or ``"simulated"``, arcsec (inf: failed)."""
-        if name == "stationary":
-            return self.stationary_rms if self.stable else math.inf
-        if name == "simulated":
-            return self.sim_mean
-        raise ValueError(f"metric must be one of {METRICS}")
 
 
 @dataclass(frozen=True)
@@ -115,68 +64,96 @@ class _Task:
     names: tuple[str, ...]
 
 
-def _evaluate_batch(task: _Task) -> list[SampleResult]:
-    """Score a batch of plants (a picklable executor task)."""
-    from lct_opt.loop.linearize import discrete_loop
-    from lct_opt.loop.runs import wind_torque_batch
-    from lct_opt.loop.simulator import SimOptions, Simulator
+@dataclass(eq=False)
+class _BatchScorer:
+    """Scores the plants of one task; builds (compiles) each simulator on first use.
 
-    setup, model = task.setup, task.model
-    # The simulated setup per plant size: the 7-state plant, or the 9-state true plant with
-    # the extra mode; simulators are built (compiled) on first use.
-    setups = {N_PLANT: setup, TRUE_PLANT_STATES: setup.with_plant_states(TRUE_PLANT_STATES)}
-    sims: dict[tuple[int, int], Simulator] = {}
-    opts = SimOptions(keep_traces=False)
-    winds = (
-        [wind_torque_batch(sc, model, list(task.seeds)) for sc in task.scenarios]
-        if task.simulate
-        else []
-    )
-    out = []
-    for smp in task.samples:
-        true_plant = smp.plant
+    The simulated setup per plant size: the 7-state plant, or the 9-state true plant with
+    the extra mode. Simulators are keyed by (plant states, scenario index).
+    """
+
+    task: _Task
+    setups: dict[int, object]
+    winds: list
+    sims: dict[tuple[int, int], object] = field(default_factory=dict)
+
+    @classmethod
+    def for_task(cls, task: _Task) -> _BatchScorer:
+        from lct_opt.loop.runs import wind_torque_batch
+
+        setup = task.setup
+        setups = {N_PLANT: setup, TRUE_PLANT_STATES: setup.with_plant_states(TRUE_PLANT_STATES)}
+        winds = (
+            [wind_torque_batch(sc, task.model, list(task.seeds)) for sc in task.scenarios]
+            if task.simulate
+            else []
+        )
+        return cls(task, setups, winds)
+
+    def _stationary(
+        self, smp: PlantSample, sc: Scenario, n_p: int
+    ) -> tuple[StationaryRMS, StationaryRMS, object]:
+        """Stationary error on the 7-state plant and on the true plant; true-plant sim inputs."""
+        from lct_opt.loop.linearize import discrete_loop
+
+        setup, model = self.task.setup, self.task.model
+        inp = setup.inputs(model, sc, true_plant=smp.plant)
+        loop = discrete_loop(setup.structure, inp, sc.dt)
+        wind = sampled_wind(sc, model.wind, self.task.torque)
+        r7 = stationary_error(loop.A, loop.Bd, loop.Ce, wind, sc.dt)
+        if smp.extra_mode is None:
+            return r7, r7, inp
+        plant = plant_with_extra_mode(smp.plant, smp.extra_mode, sc.dt)
+        A, Bd, Ce = close_loop(loop, plant)
+        r = stationary_error(A, Bd, Ce, wind, sc.dt)
+        sim_inp = self.setups[n_p].inputs(model, sc, true_plant=smp.plant, plant_mats=plant)
+        return r7, r, sim_inp
+
+    def _simulate(self, n_p: int, k: int, sc: Scenario, inputs) -> list:
+        """Window scores of every wind seed of scenario k on the given inputs."""
+        from lct_opt.loop.simulator import SimOptions, Simulator
+
+        if (n_p, k) not in self.sims:
+            structure = self.setups[n_p].structure
+            opts = SimOptions(keep_traces=False)
+            self.sims[n_p, k] = Simulator(structure, sc.dt, sc.n_steps, opts)
+        return self.sims[n_p, k].run(inputs, self.winds[k], sc.window).scores
+
+    def score(self, smp: PlantSample) -> SampleResult:
+        """One plant over every scenario (and, when simulating, every wind seed)."""
         n_p = N_PLANT if smp.extra_mode is None else TRUE_PLANT_STATES
         st7, st, rho7, rho, rms7, rms = True, True, 0.0, 0.0, [], []
         sim_rms: list[float] = []
         sim_div: list[bool] = []
-        for k, sc in enumerate(task.scenarios):
-            inp = setup.inputs(model, sc, true_plant=true_plant)
-            loop = discrete_loop(setup.structure, inp, sc.dt)
-            wind = sampled_wind(sc, model.wind, task.torque)
-            r7 = stationary_error(loop.A, loop.Bd, loop.Ce, wind, sc.dt)
-            if smp.extra_mode is not None:
-                plant = plant_with_extra_mode(smp.plant, smp.extra_mode, sc.dt)
-                A, Bd, Ce = close_loop(loop, plant)
-                r = stationary_error(A, Bd, Ce, wind, sc.dt)
-                sim_inp = setups[n_p].inputs(model, sc, true_plant=true_plant, plant_mats=plant)
-            else:
-                r, sim_inp = r7, inp
+        for k, sc in enumerate(self.task.scenarios):
+            r7, r, sim_inp = self._stationary(smp, sc, n_p)
             st7, st = st7 and r7.stable, st and r.stable
             rho7, rho = max(rho7, r7.spectral_radius), max(rho, r.spectral_radius)
             rms7.append(r7.rms_arcsec)
             rms.append(r.rms_arcsec)
-            if task.simulate:
-                if (n_p, k) not in sims:
-                    sims[n_p, k] = Simulator(setups[n_p].structure, sc.dt, sc.n_steps, opts)
-                res = sims[n_p, k].run(sim_inp, winds[k], sc.window)
-                sim_rms.extend(s.rms_arcsec for s in res.scores)
-                sim_div.extend(bool(s.diverged) for s in res.scores)
-        out.append(
-            SampleResult(
-                index=smp.index,
-                values=smp.values(task.names),
-                stable_7=bool(st7),
-                spectral_radius_7=float(rho7),
-                stable=bool(st),
-                spectral_radius=float(rho),
-                stationary_rms=float(np.mean(rms)) if st else math.inf,
-                stationary_rms_7=float(np.mean(rms7)) if st7 else math.inf,
-                sim_rms=tuple(float(x) for x in sim_rms),
-                sim_diverged=tuple(sim_div),
-                sim_has_extra_mode=bool(task.simulate and smp.extra_mode is not None),
-            )
+            if self.task.simulate:
+                scores = self._simulate(n_p, k, sc, sim_inp)
+                sim_rms.extend(s.rms_arcsec for s in scores)
+                sim_div.extend(bool(s.diverged) for s in scores)
+        return SampleResult(
+            index=smp.index,
+            values=smp.values(self.task.names),
+            stable_7=bool(st7),
+            spectral_radius_7=float(rho7),
+            stable=bool(st),
+            spectral_radius=float(rho),
+            stationary_rms=float(np.mean(rms)) if st else math.inf,
+            stationary_rms_7=float(np.mean(rms7)) if st7 else math.inf,
+            sim_rms=tuple(float(x) for x in sim_rms),
+            sim_diverged=tuple(sim_div),
+            sim_has_extra_mode=bool(self.task.simulate and smp.extra_mode is not None),
         )
-    return out
+
+
+def _evaluate_batch(task: _Task) -> list[SampleResult]:
+    """Score a batch of plants (a picklable executor task)."""
+    scorer = _BatchScorer.for_task(task)
+    return [scorer.score(smp) for smp in task.samples]
 
 
 def _nominal_result(
@@ -219,141 +196,29 @@ def _nominal_result(
     )
 
 
-# ---------------------------------------------------------------------- statistics
-
-
-def _quantile(vals: np.ndarray, q: float) -> float:
-    """Empirical quantile (inverted CDF: a sample value, no interpolation; inf allowed)."""
-    if vals.size == 0:
-        return math.nan
-    return float(np.quantile(vals, q, method="inverted_cdf"))
-
-
-@dataclass(frozen=True)
-class RobustStats:
-    """Distribution of a per-plant RMS over the sampled plants.
-
-    Failed plants (unstable linear loop for ``stationary``, a diverged run for
-    ``simulated``) count as an infinite RMS: they fail the requirement and pull the upper
-    quantiles up. Quantiles are empirical (inverted CDF).
-
-    Attributes
-    ----------
-    metric : str
-        ``"stationary"`` or ``"simulated"``.
-    n : int
-        Plants.
-    stable_fraction : float
-        Plants that did not fail, 1.
-    median, p90, worst : float
-        Of the per-plant RMS, arcsec (inf when failed plants reach the quantile).
-    pass_rate : float
-        Plants with RMS below the requirement, 1.
-    requirement_arcsec : float
-    nominal : float
-        The nominal plant's RMS, arcsec.
-    """
-
-    metric: str
-    n: int
-    stable_fraction: float
-    median: float
-    p90: float
-    worst: float
-    pass_rate: float
-    requirement_arcsec: float
-    nominal: float
-
-
-@dataclass(frozen=True)
-class RobustResult:
-    """A plant Monte Carlo of one controller and gain set.
-
-    Attributes
-    ----------
-    label : str
-        Gain-set label.
-    controller : str
-    spec_name, spec_hash : str
-    scenarios : tuple of str
-    seeds : tuple of int
-    requirement_arcsec : float
-    extra_mode : bool
-        The spec sampled the unmodelled mode (in the linear, stationary and, when simulated,
-        the simulated figures).
-    nominal : SampleResult
-        The nominal plant through the public API.
-    samples : tuple of SampleResult
-    wall_s : float
-        Wall time, s.
-    """
-
-    label: str
-    controller: str
-    spec_name: str
-    spec_hash: str
-    scenarios: tuple[str, ...]
-    seeds: tuple[int, ...]
-    requirement_arcsec: float
-    extra_mode: bool
-    nominal: SampleResult
-    samples: tuple[SampleResult, ...]
-    wall_s: float = field(default=0.0, compare=False)
-
-    @property
-    def linear_stable_fraction(self) -> float:
-        """Plants whose linear loop on the true plant is stable, 1."""
-        return float(np.mean([s.stable for s in self.samples]))
-
-    @property
-    def linear_stable_fraction_7(self) -> float:
-        """Plants whose linear loop on the 7-state sampled plant is stable, 1."""
-        return float(np.mean([s.stable_7 for s in self.samples]))
-
-    @property
-    def simulated(self) -> bool:
-        return bool(self.samples) and self.samples[0].simulated
-
-    def stats(self, metric: str = "simulated") -> RobustStats:
-        """Statistics of ``metric`` (``"stationary"`` or ``"simulated"``) over the plants."""
-        vals = np.array([s.metric(metric) for s in self.samples], dtype=float)
-        ok = np.isfinite(vals)
-        return RobustStats(
-            metric=metric,
-            n=int(vals.size),
-            stable_fraction=float(np.mean(ok)) if vals.size else math.nan,
-            median=_quantile(vals, 0.5),
-            p90=_quantile(vals, 0.9),
-            worst=float(np.max(vals)) if vals.size else math.nan,
-            pass_rate=float(np.mean(ok & (vals < self.requirement_arcsec))),
-            requirement_arcsec=self.requirement_arcsec,
-            nominal=self.nominal.metric(metric),
-        )
-
-    def to_dict(self) -> dict:
-        metrics = ["stationary"] + (["simulated"] if self.simulated else [])
-        return {
-            "label": self.label,
-            "controller": self.controller,
-            "spec": {"name": self.spec_name, "hash": self.spec_hash},
-            "scenarios": list(self.scenarios),
-            "seeds": list(self.seeds),
-            "requirement_arcsec": self.requirement_arcsec,
-            "extra_mode": self.extra_mode,
-            "extra_mode_simulated": self.extra_mode and self.simulated,
-            "linear_stable_fraction": self.linear_stable_fraction,
-            "linear_stable_fraction_7_state": self.linear_stable_fraction_7,
-            "stats": {m: self.stats(m).__dict__ for m in metrics},
-            "nominal": self.nominal.__dict__,
-            "samples": [s.__dict__ for s in self.samples],
-            "wall_s": self.wall_s,
-        }
-
-
 def _resolve_scenarios(spec: RobustSpec) -> tuple[Scenario, ...]:
     from lct_opt.model.scenario import load_scenario
 
     return tuple(load_scenario(s) for s in spec.scenarios)
+
+
+def _batches(
+    setup, model, spec: RobustSpec, scenarios: tuple[Scenario, ...], plants: list[PlantSample]
+) -> list[_Task]:
+    """The plants cut into executor tasks of ``spec.batch`` plants each, in order."""
+    return [
+        _Task(
+            setup,
+            model,
+            scenarios,
+            spec.seeds,
+            spec.torque,
+            spec.simulate,
+            tuple(plants[i : i + spec.batch]),
+            tuple(r.name for r in spec.ranges),
+        )
+        for i in range(0, len(plants), spec.batch)
+    ]
 
 
 def run_robust(
@@ -394,19 +259,7 @@ def run_robust(
     t0 = time.perf_counter()
     scs = tuple(scenarios) if scenarios is not None else _resolve_scenarios(spec)
     plants = sample_plants(spec, model.plant, n_samples)
-    tasks = [
-        _Task(
-            setup,
-            model,
-            scs,
-            spec.seeds,
-            spec.torque,
-            spec.simulate,
-            tuple(plants[i : i + spec.batch]),
-            tuple(r.name for r in spec.ranges),
-        )
-        for i in range(0, len(plants), spec.batch)
-    ]
+    tasks = _batches(setup, model, spec, scs, plants)
     own = not isinstance(executor, Executor)
     ex = make_executor(executor or ExecutorOptions(kind="serial")) if own else executor
     results: list[SampleResult] = []
