@@ -1,4 +1,8 @@
-"""The robustness report: summary table and figure; rendering only."""
+"""The robustness report: summary and per-plant tables (Markdown, CSV) and box plots.
+
+Owns rendering :class:`lct_opt.analysis.robust_result.RobustResult`. Must not evaluate plants
+or compute anything beyond formatting the results' own statistics.
+"""
 
 from __future__ import annotations
 
@@ -6,10 +10,11 @@ import csv
 import io
 import math
 from collections.abc import Sequence
+from pathlib import Path
 
 import numpy as np
 
-from lct_opt.analysis.robust import RobustResult
+from lct_opt.analysis.robust_result import RobustResult
 from lct_opt.io.atomic import atomic_write_text
 
 # --------------------------------------------------------------------------- report
@@ -84,35 +89,22 @@ def plot_robust(results: Sequence[RobustResult], path, metric: str = "simulated"
     return save_figure(fig, path)
 
 
-def write_robust_report(results: Sequence[RobustResult], out_dir, stem: str = "robust") -> list:
-    """Write ``<stem>.md``, ``<stem>_summary.csv``, ``<stem>_samples.csv`` and box plots.
-
-    Parameters
-    ----------
-    results : sequence of RobustResult
-    out_dir : str or Path
-    stem : str
-        File-name stem.
-
-    Returns
-    -------
-    list of Path
-    """
-    from pathlib import Path
-
-    out = Path(out_dir)
-    rows = _summary_rows(results)
+def _summary_csv(rows: list[dict]) -> str:
+    """The summary rows as CSV text (one row per gain set and metric)."""
     cols = list(rows[0]) if rows else []
     buf = io.StringIO()
     wr = csv.DictWriter(buf, fieldnames=cols, lineterminator="\n")
     wr.writeheader()
     wr.writerows(rows)
-    files = [atomic_write_text(out / f"{stem}_summary.csv", buf.getvalue())]
+    return buf.getvalue()
 
+
+def _samples_csv(results: Sequence[RobustResult]) -> str:
+    """Every sampled plant of every gain set as CSV text: parameters, stability, RMS."""
     names = sorted({k for r in results for s in r.samples for k in s.values})
-    sbuf = io.StringIO()
-    sw = csv.writer(sbuf, lineterminator="\n")
-    sw.writerow(
+    buf = io.StringIO()
+    wr = csv.writer(buf, lineterminator="\n")
+    wr.writerow(
         [
             "label",
             "controller",
@@ -128,7 +120,7 @@ def write_robust_report(results: Sequence[RobustResult], out_dir, stem: str = "r
     )
     for r in results:
         for s in r.samples:
-            sw.writerow(
+            wr.writerow(
                 [
                     r.label,
                     r.controller,
@@ -142,65 +134,94 @@ def write_robust_report(results: Sequence[RobustResult], out_dir, stem: str = "r
                     any(s.sim_diverged),
                 ]
             )
-    files.append(atomic_write_text(out / f"{stem}_samples.csv", sbuf.getvalue()))
+    return buf.getvalue()
 
+
+def _intro(r0: RobustResult) -> list[str]:
+    """The Markdown paragraph saying what was sampled and what the two metrics mean."""
+    return [
+        f"Spec `{r0.spec_name}` (hash {r0.spec_hash[:12]}), {len(r0.samples)} sampled "
+        f"plants, scenarios {', '.join(r0.scenarios)}, wind seeds "
+        f"{', '.join(map(str, r0.seeds))}; requirement {r0.requirement_arcsec:g} arcsec.",
+        "",
+        "The controllers keep the nominal model. *stationary*: exact stationary RMS of the "
+        "linear fine-tracking loop on the true plant"
+        + (" including the unmodelled 20-30 Hz mode" if r0.extra_mode else "")
+        + "; *simulated*: mean window RMS of the compiled simulator (switching, saturation)"
+        + (
+            " on the same true plant, the unmodelled mode included (9 states)"
+            if r0.extra_mode
+            else ""
+        )
+        + ". The stationary figure scales the gust by the expected amplitude (gust_scaling "
+        '"expected") and is the long-run limit; the simulated one uses the scenario\'s own '
+        "scaling over its window, so the two differ even on the nominal plant. A failed "
+        "plant (unstable loop, diverged run) counts as an infinite RMS.",
+        "",
+    ]
+
+
+SUMMARY_HEADERS = (
+    "gain set",
+    "controller",
+    "metric",
+    "linear stable (true / 7-state)",
+    "ok",
+    "nominal",
+    "median",
+    "p90",
+    "worst",
+    "pass rate",
+)
+"""Column headers of the Markdown summary table."""
+
+
+def _summary_markdown(rows: list[dict]) -> list[str]:
+    """The summary rows as Markdown table lines."""
+    lines = ["| " + " | ".join(SUMMARY_HEADERS) + " |"]
+    lines.append("|" + "|".join("---" for _ in SUMMARY_HEADERS) + "|")
+    for row in rows:
+        cells = [
+            row["label"],
+            row["controller"],
+            row["metric"],
+            f"{row['linear_stable_fraction']:.1%} / {row['linear_stable_fraction_7_state']:.1%}",
+            f"{row['ok_fraction']:.1%}",
+            _f(row["nominal_arcsec"]),
+            _f(row["median_arcsec"]),
+            _f(row["p90_arcsec"]),
+            _f(row["worst_arcsec"]),
+            f"{row['pass_rate']:.1%}",
+        ]
+        lines.append("| " + " | ".join(cells) + " |")
+    return lines
+
+
+def write_robust_report(results: Sequence[RobustResult], out_dir, stem: str = "robust") -> list:
+    """Write ``<stem>.md``, ``<stem>_summary.csv``, ``<stem>_samples.csv`` and box plots.
+
+    Parameters
+    ----------
+    results : sequence of RobustResult
+    out_dir : str or Path
+    stem : str
+        File-name stem.
+
+    Returns
+    -------
+    list of Path
+        The Markdown file first, then the CSV files and the figures.
+    """
+    out = Path(out_dir)
+    rows = _summary_rows(results)
+    files = [
+        atomic_write_text(out / f"{stem}_summary.csv", _summary_csv(rows)),
+        atomic_write_text(out / f"{stem}_samples.csv", _samples_csv(results)),
+    ]
     lines = ["# Robustness against plant uncertainty", ""]
     if results:
-        r0 = results[0]
-        lines += [
-            f"Spec `{r0.spec_name}` (hash {r0.spec_hash[:12]}), {len(r0.samples)} sampled "
-            f"plants, scenarios {', '.join(r0.scenarios)}, wind seeds "
-            f"{', '.join(map(str, r0.seeds))}; requirement {r0.requirement_arcsec:g} arcsec.",
-            "",
-            "The controllers keep the nominal model. *stationary*: exact stationary RMS of the "
-            "linear fine-tracking loop on the true plant"
-            + (" including the unmodelled 20-30 Hz mode" if r0.extra_mode else "")
-            + "; *simulated*: mean window RMS of the compiled simulator (switching, saturation)"
-            + (
-                " on the same true plant, the unmodelled mode included (9 states)"
-                if r0.extra_mode
-                else ""
-            )
-            + ". The stationary figure scales the gust by the expected amplitude (gust_scaling "
-            '"expected") and is the long-run limit; the simulated one uses the scenario\'s own '
-            "scaling over its window, so the two differ even on the nominal plant. A failed "
-            "plant (unstable loop, diverged run) counts as an infinite RMS.",
-            "",
-        ]
-    head = [
-        "gain set",
-        "controller",
-        "metric",
-        "linear stable (true / 7-state)",
-        "ok",
-        "nominal",
-        "median",
-        "p90",
-        "worst",
-        "pass rate",
-    ]
-    lines.append("| " + " | ".join(head) + " |")
-    lines.append("|" + "|".join("---" for _ in head) + "|")
-    for row in rows:
-        lines.append(
-            "| "
-            + " | ".join(
-                [
-                    row["label"],
-                    row["controller"],
-                    row["metric"],
-                    f"{row['linear_stable_fraction']:.1%} / "
-                    f"{row['linear_stable_fraction_7_state']:.1%}",
-                    f"{row['ok_fraction']:.1%}",
-                    _f(row["nominal_arcsec"]),
-                    _f(row["median_arcsec"]),
-                    _f(row["p90_arcsec"]),
-                    _f(row["worst_arcsec"]),
-                    f"{row['pass_rate']:.1%}",
-                ]
-            )
-            + " |"
-        )
+        lines += _intro(results[0])
+    lines += _summary_markdown(rows)
     lines.append("")
     if results and results[0].simulated:
         files.append(plot_robust(results, out / f"{stem}_box_simulated.png", "simulated"))
