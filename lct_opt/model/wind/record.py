@@ -153,6 +153,127 @@ def _classify_header(path: Path, header: list[str], line: int) -> tuple[int, int
     return i_t, i_v, kind
 
 
+def _data_rows(p: Path) -> list[tuple[int, list[str]]]:
+    """(1-based line, fields) of every row that is neither blank nor a ``#`` comment."""
+    try:
+        text = p.read_text(encoding="utf-8-sig")
+    except FileNotFoundError as exc:
+        raise ConfigError(p, "<file>", "file not found", "check the path") from exc
+    except UnicodeDecodeError as exc:
+        raise ConfigError(p, "<file>", "not a UTF-8 text file", "save it as UTF-8 CSV") from exc
+    rows = [(i + 1, row) for i, row in enumerate(csv.reader(text.splitlines()))]
+    return [
+        (ln, r)
+        for ln, r in rows
+        if r and any(c.strip() for c in r) and not r[0].lstrip().startswith("#")
+    ]
+
+
+def _number(p: Path, name: str, cell: str, ln: int) -> float:
+    """A finite float from one CSV cell of column ``name`` on line ``ln``."""
+    cell = cell.strip()
+    try:
+        val = float(cell)
+    except ValueError:
+        raise ConfigError(
+            p,
+            name,
+            f"line {ln}: {cell!r} is not a number",
+            "write plain decimal numbers, without units",
+        ) from None
+    if not math.isfinite(val):
+        raise ConfigError(
+            p, name, f"line {ln}: {cell!r} is not finite", "remove or replace the sample"
+        )
+    return val
+
+
+@dataclass(frozen=True)
+class _Columns:
+    """Where the time and value columns sit in a record's header, and their names."""
+
+    i_t: int
+    i_v: int
+    kind: str
+    t_name: str
+    v_name: str
+    width: int
+
+
+def _columns(p: Path, head_line: int, header: list[str]) -> _Columns:
+    i_t, i_v, kind = _classify_header(p, header, head_line)
+    names = [h.strip() for h in header]
+    return _Columns(i_t, i_v, kind, names[i_t], names[i_v], len(header))
+
+
+def _samples(
+    p: Path, cols: _Columns, rows: list[tuple[int, list[str]]]
+) -> tuple[list[float], list[float], list[int]]:
+    """(times s, values, file lines) of the data rows, each cell checked."""
+    t_vals: list[float] = []
+    v_vals: list[float] = []
+    lines: list[int] = []
+    for ln, row in rows:
+        if len(row) != cols.width:
+            raise ConfigError(
+                p,
+                cols.v_name,
+                f"line {ln} has {len(row)} fields, the header {cols.width}",
+                "write exactly one time and one value per row",
+            )
+        t_vals.append(_number(p, cols.t_name, row[cols.i_t], ln))
+        v_vals.append(_number(p, cols.v_name, row[cols.i_v], ln))
+        lines.append(ln)
+    return t_vals, v_vals, lines
+
+
+def _check_increasing(p: Path, t_name: str, t: np.ndarray, lines: list[int]) -> None:
+    """Raise at the first time step that is not positive, naming both lines."""
+    bad = np.flatnonzero(np.diff(t) <= 0)
+    if bad.size:
+        k = int(bad[0])
+        raise ConfigError(
+            p,
+            t_name,
+            f"time does not increase at line {lines[k + 1]} "
+            f"(t = {t[k + 1]:g} s after t = {t[k]:g} s on line {lines[k]})",
+            "sort the record by time and remove duplicate samples",
+        )
+
+
+def _gap_limit(p: Path, steps: np.ndarray, max_gap: float | None) -> tuple[float, str]:
+    """The largest accepted time step, s, and where it comes from (for the message)."""
+    median = float(np.median(steps))
+    if max_gap is None:
+        return GAP_FACTOR * median, f"{GAP_FACTOR:g} x the median step {median:g} s"
+    if not (math.isfinite(max_gap) and max_gap > 0):
+        raise ConfigError(
+            p, "max_gap", f"must be > 0 s, got {max_gap!r}", "give a positive max_gap"
+        )
+    return float(max_gap), "the max_gap option"
+
+
+def _check_gaps(
+    p: Path, t_name: str, t: np.ndarray, lines: list[int], max_gap: float | None
+) -> None:
+    """Raise at the first time step above the gap limit, naming its times and lines."""
+    steps = np.diff(t)
+    limit, why = _gap_limit(p, steps, max_gap)
+    gaps = np.flatnonzero(steps > limit)
+    if gaps.size:
+        k = int(gaps[0])
+        raise ConfigError(
+            p,
+            t_name,
+            f"gap of {steps[k]:g} s between t = {t[k]:g} s "
+            f"(line {lines[k]}) and t = {t[k + 1]:g} s (line {lines[k + 1]}), "
+            f"more than {limit:g} s ({why})",
+            "fill the gap with measured samples or cut the record before it; "
+            "pass a larger max_gap only if linear interpolation across it is "
+            "acceptable",
+        )
+
+
 def load_wind_record(path: str | Path, max_gap: float | None = None) -> WindRecord:
     """Read a measured wind record from a CSV file.
 
@@ -184,18 +305,7 @@ def load_wind_record(path: str | Path, max_gap: float | None = None) -> WindReco
         gap larger than ``max_gap`` (with its times and lines).
     """
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8-sig")
-    except FileNotFoundError as exc:
-        raise ConfigError(p, "<file>", "file not found", "check the path") from exc
-    except UnicodeDecodeError as exc:
-        raise ConfigError(p, "<file>", "not a UTF-8 text file", "save it as UTF-8 CSV") from exc
-    rows = [(i + 1, row) for i, row in enumerate(csv.reader(text.splitlines()))]
-    rows = [
-        (ln, r)
-        for ln, r in rows
-        if r and any(c.strip() for c in r) and not r[0].lstrip().startswith("#")
-    ]
+    rows = _data_rows(p)
     if not rows:
         raise ConfigError(
             p,
@@ -204,82 +314,25 @@ def load_wind_record(path: str | Path, max_gap: float | None = None) -> WindReco
             "write a header such as 't,v' followed by samples",
         )
     head_line, header = rows[0]
-    i_t, i_v, kind = _classify_header(p, header, head_line)
-    names = [h.strip() for h in header]
-    t_name, v_name = names[i_t], names[i_v]
-    t_vals: list[float] = []
-    v_vals: list[float] = []
-    lines: list[int] = []
-    for ln, row in rows[1:]:
-        if len(row) != len(header):
-            raise ConfigError(
-                p,
-                v_name,
-                f"line {ln} has {len(row)} fields, the header {len(header)}",
-                "write exactly one time and one value per row",
-            )
-        for idx, name, store in ((i_t, t_name, t_vals), (i_v, v_name, v_vals)):
-            cell = row[idx].strip()
-            try:
-                val = float(cell)
-            except ValueError:
-                raise ConfigError(
-                    p,
-                    name,
-                    f"line {ln}: {cell!r} is not a number",
-                    "write plain decimal numbers, without units",
-                ) from None
-            if not math.isfinite(val):
-                raise ConfigError(
-                    p, name, f"line {ln}: {cell!r} is not finite", "remove or replace the sample"
-                )
-            store.append(val)
-        lines.append(ln)
+    cols = _columns(p, head_line, header)
+    t_vals, v_vals, lines = _samples(p, cols, rows[1:])
     if len(t_vals) < 2:
         raise ConfigError(
-            p, t_name, f"only {len(t_vals)} sample(s)", "supply a record with at least two samples"
+            p,
+            cols.t_name,
+            f"only {len(t_vals)} sample(s)",
+            "supply a record with at least two samples",
         )
     t = np.asarray(t_vals)
-    steps = np.diff(t)
-    bad = np.flatnonzero(steps <= 0)
-    if bad.size:
-        k = int(bad[0])
-        raise ConfigError(
-            p,
-            t_name,
-            f"time does not increase at line {lines[k + 1]} "
-            f"(t = {t[k + 1]:g} s after t = {t[k]:g} s on line {lines[k]})",
-            "sort the record by time and remove duplicate samples",
-        )
-    median = float(np.median(steps))
-    if max_gap is None:
-        limit, why = GAP_FACTOR * median, f"{GAP_FACTOR:g} x the median step {median:g} s"
-    else:
-        if not (math.isfinite(max_gap) and max_gap > 0):
-            raise ConfigError(
-                p, "max_gap", f"must be > 0 s, got {max_gap!r}", "give a positive max_gap"
-            )
-        limit, why = float(max_gap), "the max_gap option"
-    gaps = np.flatnonzero(steps > limit)
-    if gaps.size:
-        k = int(gaps[0])
-        raise ConfigError(
-            p,
-            t_name,
-            f"gap of {steps[k]:g} s between t = {t[k]:g} s "
-            f"(line {lines[k]}) and t = {t[k + 1]:g} s (line {lines[k + 1]}), "
-            f"more than {limit:g} s ({why})",
-            "fill the gap with measured samples or cut the record before it; "
-            "pass a larger max_gap only if linear interpolation across it is "
-            "acceptable",
-        )
+    _check_increasing(p, cols.t_name, t, lines)
+    _check_gaps(p, cols.t_name, t, lines, max_gap)
     return WindRecord(
         t=t,
         values=np.asarray(v_vals),
-        kind=kind,
+        kind=cols.kind,
         path=p,
-        time_column=t_name,
-        value_column=v_name,
+        time_column=cols.t_name,
+        value_column=cols.v_name,
         lines=np.asarray(lines),
     )
 
