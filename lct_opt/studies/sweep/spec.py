@@ -1,7 +1,9 @@
 """Sweep specs (TOML): the wind grid, seeds, controllers with their gain sources, gain axes.
 
-Owns the typed spec and its validating loader. Must not simulate, read the contents of gain-set
-files (:mod:`lct_opt.studies.sweep` resolves the sources at each grid point) or write anything.
+Owns the typed spec and its validating loader, one reader per table; the value readers
+(number grids, seeds, files) live in :mod:`lct_opt.studies.sweep.fields`. Must not simulate,
+read the contents of gain-set files (:mod:`lct_opt.studies.sweep` resolves the sources at each
+grid point) or write anything.
 
 A spec reads::
 
@@ -32,13 +34,9 @@ Relative paths are relative to the folder of the spec file.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
-
-import numpy as np
 
 from lct_opt.controllers.gains import UNITS, GainSet
 from lct_opt.io import resources
@@ -46,6 +44,14 @@ from lct_opt.io.errors import ConfigError
 from lct_opt.io.toml import Fields, file_sha256, load_toml
 from lct_opt.loop.structure import CONTROLLER_NAMES
 from lct_opt.model.scenario import Scenario, load_scenario
+from lct_opt.studies.sweep.fields import (
+    existing_file,
+    mark_used,
+    raw_value,
+    seed_list,
+    spec_path,
+    value_list,
+)
 from lct_opt.tuning.spec import SamplingSpec, TuningSpec, load_tuning_spec, read_sampling
 
 DEFAULT_BASE_SCENARIO = "v15-a6"
@@ -245,123 +251,42 @@ def _display_path(p: Path | None) -> str:
     return resources.display_path(p) or ""
 
 
-def _mark(tab: Fields, key: str) -> Any:
-    """Read a raw value and mark the key used (Fields has no list accessor)."""
-    tab._used.add(key)  # the convention of tuning_spec._seeds
-    return tab.data.get(key)
-
-
-def _is_number(v: Any) -> bool:
-    return isinstance(v, int | float) and not isinstance(v, bool)
-
-
-def _values(
-    tab: Fields,
-    key: str,
-    unit: str,
-    *,
-    positive: bool,
-    nonneg: bool = True,
-    required: bool = True,
-) -> tuple[float, ...]:
-    """An increasing list of numbers, or ``{start, stop, num}`` (inclusive linspace)."""
-    raw = _mark(tab, key)
-    example = f"{key} = [1.0, 2.0, 4.0] or {key} = {{ start = 1.0, stop = 4.0, num = 4 }}"
-    if raw is None:
-        if not required:
-            return ()
-        raise tab.error(key, "missing", f"add '{example}' ({unit})")
-    if isinstance(raw, Mapping):
-        sub = tab.table(key)
-        start = sub.number("start", unit=unit)
-        stop = sub.number("stop", unit=unit)
-        num = sub.integer("num")
-        sub.reject_unknown()
-        if num < 1:
-            raise sub.error("num", f"must be >= 1, got {num}", "give the number of values")
-        if stop < start:
-            raise sub.error(
-                "stop", f"{stop} is below start = {start} (reversed)", "make start <= stop"
-            )
-        if num > 1 and stop == start:
-            raise sub.error("num", f"{num} values between equal ends", "use num = 1")
-        vals = [round(float(v), 10) for v in np.linspace(start, stop, num)]
-    elif isinstance(raw, list):
-        if not raw:
-            raise tab.error(key, "empty list", f"give at least one value, e.g. {example}")
-        for i, v in enumerate(raw):
-            if not _is_number(v):
-                raise tab.error(
-                    f"{key}[{i}]", f"expected a number, got {v!r}", f"write plain numbers ({unit})"
-                )
-            if not math.isfinite(v):
-                raise tab.error(f"{key}[{i}]", f"must be finite, got {v}", "write a finite number")
-        vals = [float(v) for v in raw]
+def _named_source(tab: Fields, base_dir: Path, gains: str, force: bool) -> GainSource:
+    """A named gain source; ``tuned`` and ``robust`` read the folder ``gains_dir``."""
+    folder = None
+    if "gains_dir" in tab.data:
+        if gains == "default":
+            raise tab.error("gains_dir", 'only used with gains = "tuned" or "robust"', "remove it")
+        folder = spec_path(base_dir, tab.string("gains_dir"))
+        if not folder.is_dir():
+            raise tab.error("gains_dir", f"no folder {folder}", "check the path")
     else:
-        raise tab.error(key, f"expected a list or a table, got {raw!r}", f"write {example}")
-    for i, v in enumerate(vals):
-        if positive and v <= 0:
-            raise tab.error(
-                f"{key}[{i}]", f"must be > 0, got {v}", f"give positive values ({unit})"
-            )
-        if nonneg and v < 0:
-            raise tab.error(
-                f"{key}[{i}]", f"must be >= 0, got {v}", f"give non-negative values ({unit})"
-            )
-    for i in range(1, len(vals)):
-        if vals[i] <= vals[i - 1]:
-            raise tab.error(
-                f"{key}[{i}]",
-                f"values not strictly increasing ({vals[i - 1]} then {vals[i]}): reversed, "
-                "unsorted or repeated",
-                "list each value once, in increasing order",
-            )
-    return tuple(vals)
-
-
-def _seeds(tab: Fields, key: str, default: tuple[int, ...] | None) -> tuple[int, ...]:
-    """``seeds = K`` (run seeds 0..K-1) or a list of distinct integers >= 0."""
-    raw = _mark(tab, key)
-    if raw is None:
-        if default is None:
-            raise tab.error(key, "missing", f"add '{key} = 4' or '{key} = [0, 1, 2, 3]'")
-        return default
-    if isinstance(raw, int) and not isinstance(raw, bool):
-        if raw < 1:
-            raise tab.error(key, f"must be >= 1, got {raw}", "give the number of seeds")
-        return tuple(range(raw))
-    if not isinstance(raw, list) or not raw:
+        mark_used(tab, "gains_dir")
+    if gains != "default" and folder is None:
         raise tab.error(
-            key, f"expected a count or a list of integers, got {raw!r}", f"write {key} = 4"
+            "gains_dir",
+            f'missing: gains = "{gains}" reads the gain sets of a folder',
+            "add gains_dir = the folder `lct-opt tune --all --out DIR` wrote (relative to "
+            "the spec)",
         )
-    for i, s in enumerate(raw):
-        if isinstance(s, bool) or not isinstance(s, int) or s < 0:
-            raise tab.error(
-                f"{key}[{i}]", f"expected an integer >= 0, got {s!r}", "write whole numbers >= 0"
-            )
-    if len(set(raw)) != len(raw):
-        raise tab.error(key, f"repeated seeds in {raw}", "list each seed once")
-    return tuple(raw)
+    return GainSource(gains, folder, force)
 
 
-def _path(base_dir: Path, value: str) -> Path:
-    p = Path(value).expanduser()
-    return p if p.is_absolute() else (base_dir / p)
-
-
-def _existing_file(tab: Fields, key: str, base_dir: Path, suffixes: tuple[str, ...]) -> Path | None:
-    if key not in tab.data:
-        tab._used.add(key)
-        return None
-    value = tab.string(key)
-    p = _path(base_dir, value)
-    if p.suffix not in suffixes:
+def _file_source(tab: Fields, base_dir: Path, gains: str, force: bool) -> GainSource:
+    """A gain-set file (.toml or .json), relative to the spec."""
+    if "gains_dir" in tab.data:
+        raise tab.error("gains_dir", 'only used with gains = "tuned" or "robust"', "remove it")
+    p = spec_path(base_dir, gains)
+    if p.suffix not in (".toml", ".json"):
         raise tab.error(
-            key, f"{value!r} is not a {' or '.join(suffixes)} file", "give the file's path"
+            "gains",
+            f"{gains!r} is neither a gain source ({', '.join(GAIN_SOURCES)}) nor a .toml "
+            "or .json file",
+            "use one of the names or give a gain-set file",
         )
     if not p.is_file():
-        raise tab.error(key, f"file not found: {p}", "check the path (relative to the spec file)")
-    return p
+        raise tab.error("gains", f"file not found: {p}", "check the path (relative to the spec)")
+    return GainSource("file", p, force)
 
 
 def _entry(tab: Fields, base_dir: Path, hinf_default: Path | None) -> ControllerEntry:
@@ -370,46 +295,12 @@ def _entry(tab: Fields, base_dir: Path, hinf_default: Path | None) -> Controller
     label = tab.string("label", default="")
     gains = tab.string("gains", default="default")
     force = tab.boolean("force", False)
-    if gains in GAIN_SOURCES:
-        folder = None
-        if "gains_dir" in tab.data:
-            if gains == "default":
-                raise tab.error(
-                    "gains_dir", 'only used with gains = "tuned" or "robust"', "remove it"
-                )
-            folder = _path(base_dir, tab.string("gains_dir"))
-            if not folder.is_dir():
-                raise tab.error("gains_dir", f"no folder {folder}", "check the path")
-        else:
-            tab._used.add("gains_dir")
-        if gains != "default" and folder is None:
-            raise tab.error(
-                "gains_dir",
-                f'missing: gains = "{gains}" reads the gain sets of a folder',
-                "add gains_dir = the folder `lct-opt tune --all --out DIR` wrote (relative to "
-                "the spec)",
-            )
-        source = GainSource(gains, folder, force)
-    else:
-        if "gains_dir" in tab.data:
-            raise tab.error("gains_dir", 'only used with gains = "tuned" or "robust"', "remove it")
-        p = _path(base_dir, gains)
-        if p.suffix not in (".toml", ".json"):
-            raise tab.error(
-                "gains",
-                f"{gains!r} is neither a gain source ({', '.join(GAIN_SOURCES)}) nor a .toml "
-                "or .json file",
-                "use one of the names or give a gain-set file",
-            )
-        if not p.is_file():
-            raise tab.error(
-                "gains", f"file not found: {p}", "check the path (relative to the spec)"
-            )
-        source = GainSource("file", p, force)
-    hinf = _existing_file(tab, "hinf", base_dir, (".json",)) or hinf_default
+    read_source = _named_source if gains in GAIN_SOURCES else _file_source
+    source = read_source(tab, base_dir, gains, force)
+    hinf = existing_file(tab, "hinf", base_dir, (".json",)) or hinf_default
     retune = tab.boolean("retune", False)
     tspec = None
-    spec_file = _existing_file(tab, "tuning_spec", base_dir, (".toml",))
+    spec_file = existing_file(tab, "tuning_spec", base_dir, (".toml",))
     if retune:
         tspec = load_tuning_spec(spec_file)
     elif spec_file is not None:
@@ -419,7 +310,7 @@ def _entry(tab: Fields, base_dir: Path, hinf_default: Path | None) -> Controller
 
 
 def _entries(root: Fields, base_dir: Path, hinf_default: Path | None) -> list[ControllerEntry]:
-    raw = _mark(root, "controllers")
+    raw = raw_value(root, "controllers")
     if raw is None:
         return []
     if not isinstance(raw, list) or not raw:
@@ -474,7 +365,7 @@ def _param_sweep(
     axes_tab = tab.table("axes")
     vbar = tab.number("mean_speed", base.mean_speed, positive=True, unit="m/s")
     amp = tab.number("gust_amplitude", base.gust_amplitude, nonneg=True, unit="m/s")
-    ps_seeds = _seeds(tab, "seeds", seeds)
+    ps_seeds = seed_list(tab, "seeds", seeds)
     entry = _entry_without(tab, ("axes", "mean_speed", "gust_amplitude", "seeds"), base_dir, hinf)
     axes = []
     for name in axes_tab.data:
@@ -483,7 +374,7 @@ def _param_sweep(
                 name, "unknown gain parameter", f"use one of {', '.join(PARAM_AXES)}"
             )
         unit = UNITS.get(name, "")
-        vals = _values(axes_tab, name, unit, positive=False, nonneg=False)
+        vals = value_list(axes_tab, name, unit, positive=False, nonneg=False)
         for i, v in enumerate(vals):
             try:
                 GainSet().replace(**{name: v})
@@ -504,8 +395,89 @@ def _entry_without(
     sub = Fields(rest, tab.path, tab.prefix)
     entry = _entry(sub, base_dir, hinf)
     for k in rest:
-        tab._used.add(k)
+        mark_used(tab, k)
     return entry
+
+
+@dataclass(frozen=True)
+class _Head:
+    """The ``[sweep]`` table (see :class:`SweepSpec`)."""
+
+    name: str
+    base: Scenario
+    seeds: tuple[int, ...]
+    model_file: Path | None
+    hinf: Path | None
+
+
+def _base_scenario(head: Fields, base_dir: Path) -> Scenario:
+    """``base_scenario``: a shipped name or a scenario file relative to the spec."""
+    base_ref = head.string("base_scenario", default=DEFAULT_BASE_SCENARIO)
+    base_path = spec_path(base_dir, base_ref) if Path(base_ref).suffix else None
+    try:
+        return load_scenario(base_path if base_path is not None else base_ref)
+    except ConfigError as exc:
+        if exc.path is not None and exc.path.exists():
+            raise  # the scenario file itself is malformed: its own error names it
+        raise head.error("base_scenario", exc.problem, exc.fix) from exc
+
+
+def _read_head(root: Fields, p: Path) -> _Head:
+    head = root.table("sweep")
+    name = head.string("name", default=p.stem)
+    base = _base_scenario(head, p.parent)
+    seeds = seed_list(head, "seeds", None)
+    model_file = existing_file(head, "model", p.parent, (".toml",))
+    hinf = existing_file(head, "hinf", p.parent, (".json",))
+    head.string("description", default="")
+    head.reject_unknown()
+    return _Head(name, base, seeds, model_file, hinf)
+
+
+def _read_grid(root: Fields) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """``[grid]``: mean speeds and gust amplitudes, m/s (both empty without the table)."""
+    grid_present = "grid" in root.data
+    grid = root.table("grid", required=False)
+    vbars = value_list(grid, "mean_speed", "m/s", positive=True, required=grid_present)
+    amps = value_list(grid, "gust_amplitude", "m/s", positive=False, required=grid_present)
+    grid.reject_unknown()
+    return vbars, amps
+
+
+def _read_grid_controllers(
+    root: Fields, base_dir: Path, hinf: Path | None
+) -> list[ControllerEntry]:
+    """The grid's controllers; a [grid] needs controllers and controllers need a [grid]."""
+    grid_present = "grid" in root.data
+    entries = _entries(root, base_dir, hinf)
+    if grid_present and not entries:
+        raise root.error(
+            "controllers", "missing", 'add controllers = ["p", "hinf+lqrdob"] for the [grid]'
+        )
+    if entries and not grid_present:
+        raise root.error("grid", "missing table", "add a [grid] with mean_speed and gust_amplitude")
+    return entries
+
+
+def _read_param_sweeps(root: Fields, p: Path, head: _Head) -> list[ParamSweep]:
+    """Every ``[[param_sweeps]]`` table, labels unique."""
+    sweeps_raw = raw_value(root, "param_sweeps")
+    if sweeps_raw is None:
+        return []
+    if not isinstance(sweeps_raw, list) or not all(isinstance(s, Mapping) for s in sweeps_raw):
+        raise root.error(
+            "param_sweeps",
+            f"expected [[param_sweeps]] tables, got {sweeps_raw!r}",
+            "write one [[param_sweeps]] table per controller and wind",
+        )
+    sweeps = [
+        _param_sweep(
+            Fields(raw, p, f"param_sweeps[{i}]"), p.parent, head.base, head.seeds, head.hinf
+        )
+        for i, raw in enumerate(sweeps_raw)
+    ]
+    _unique_labels(p, [s.entry for s in sweeps], "param_sweeps")
+    return sweeps
 
 
 def load_sweep_spec(ref: str | Path) -> SweepSpec:
@@ -527,65 +499,26 @@ def load_sweep_spec(ref: str | Path) -> SweepSpec:
     """
     p = resources.resolve(ref, "sweep", "sweep spec")
     p = p.resolve() if p.exists() else p
-    base_dir = p.parent
     root = Fields(load_toml(p), p)
-    head = root.table("sweep")
-    name = head.string("name", default=p.stem)
-    base_ref = head.string("base_scenario", default=DEFAULT_BASE_SCENARIO)
-    base_path = _path(base_dir, base_ref) if Path(base_ref).suffix else None
-    try:
-        base = load_scenario(base_path if base_path is not None else base_ref)
-    except ConfigError as exc:
-        if exc.path is not None and exc.path.exists():
-            raise  # the scenario file itself is malformed: its own error names it
-        raise head.error("base_scenario", exc.problem, exc.fix) from exc
-    seeds = _seeds(head, "seeds", None)
-    model_file = _existing_file(head, "model", base_dir, (".toml",))
-    hinf = _existing_file(head, "hinf", base_dir, (".json",))
-    head.string("description", default="")
-    head.reject_unknown()
-
-    grid_present = "grid" in root.data
-    grid = root.table("grid", required=False)
-    vbars = _values(grid, "mean_speed", "m/s", positive=True, required=grid_present)
-    amps = _values(grid, "gust_amplitude", "m/s", positive=False, required=grid_present)
-    grid.reject_unknown()
-    entries = _entries(root, base_dir, hinf)
-    if grid_present and not entries:
-        raise root.error(
-            "controllers", "missing", 'add controllers = ["p", "hinf+lqrdob"] for the [grid]'
-        )
-    if entries and not grid_present:
-        raise root.error("grid", "missing table", "add a [grid] with mean_speed and gust_amplitude")
-
-    sweeps_raw = _mark(root, "param_sweeps")
-    sweeps: list[ParamSweep] = []
-    if sweeps_raw is not None:
-        if not isinstance(sweeps_raw, list) or not all(isinstance(s, Mapping) for s in sweeps_raw):
-            raise root.error(
-                "param_sweeps",
-                f"expected [[param_sweeps]] tables, got {sweeps_raw!r}",
-                "write one [[param_sweeps]] table per controller and wind",
-            )
-        for i, raw in enumerate(sweeps_raw):
-            tab = Fields(raw, p, f"param_sweeps[{i}]")
-            sweeps.append(_param_sweep(tab, base_dir, base, seeds, hinf))
-        _unique_labels(p, [s.entry for s in sweeps], "param_sweeps")
-    sampling = read_sampling(root, base.dt)
+    head = _read_head(root, p)
+    vbars, amps = _read_grid(root)
+    entries = _read_grid_controllers(root, p.parent, head.hinf)
+    sweeps = _read_param_sweeps(root, p, head)
+    sampling = read_sampling(root, head.base.dt)
     root.reject_unknown()
     if not entries and not sweeps:
         raise root.error(
             "<file>", "nothing to sweep", "add a [grid] with controllers, or [[param_sweeps]]"
         )
     spec = SweepSpec(
-        name=name,
-        base=base,
+        name=head.name,
+        base=head.base,
         mean_speeds=vbars,
         gust_amplitudes=amps,
-        seeds=seeds,
+        seeds=head.seeds,
         controllers=tuple(entries),
         param_sweeps=tuple(sweeps),
-        model_file=model_file,
+        model_file=head.model_file,
         sampling=sampling,
         path=p,
         hash=file_sha256(p),
