@@ -423,6 +423,7 @@ def _base_scenario(head: Fields, base_dir: Path) -> Scenario:
 
 
 def _read_head(root: Fields, p: Path) -> _Head:
+    """``[sweep]``: name, base scenario, seeds and the optional model and H-inf files."""
     head = root.table("sweep")
     name = head.string("name", default=p.stem)
     base = _base_scenario(head, p.parent)
