@@ -23,7 +23,7 @@ from lct_opt.io.errors import ConfigError
 from lct_opt.parallel.executors import ExecutorOptions
 from lct_opt.report.sweep.page import write_report
 from lct_opt.studies.sweep.plan import plan_cells
-from lct_opt.studies.sweep.results import SweepProgress, SweepResult
+from lct_opt.studies.sweep.results import SweepDocument, SweepProgress, SweepResult
 from lct_opt.studies.sweep.run import SweepOptions, run_sweep
 from lct_opt.studies.sweep.spec import load_sweep_spec
 
@@ -97,7 +97,7 @@ def numbers(res: SweepResult) -> list[str]:
 
 def _same_file_when_same_sources(a: SweepResult, b: SweepResult) -> None:
     da, db = a.document, b.document
-    if da["provenance"]["numerics_hash"] == db["provenance"]["numerics_hash"]:
+    if da.provenance.numerics_hash == db.provenance.numerics_hash:
         assert a.results_file.read_bytes() == b.results_file.read_bytes()
 
 
@@ -196,6 +196,70 @@ def test_interrupted_sweep_resumes_computing_only_missing_cells(serial, spec_fil
     assert (again.stats.cells_cached, again.stats.cells_computed) == (N_CELLS, 0)
     assert again.stats.batches == 0
     assert again.results_file.read_bytes() == res.results_file.read_bytes()
+
+
+def test_results_file_round_trips_to_identical_bytes(serial, tmp_path):
+    text = serial.results_file.read_text(encoding="utf-8")
+    doc = SweepDocument.load(serial.out)
+    assert doc.to_json() == serial.document.to_json() == text
+    assert doc.write(tmp_path / "again.json").read_bytes() == serial.results_file.read_bytes()
+    assert doc.to_dict() == json.loads(text)
+    assert doc.cells[0].mean_rms_arcsec == serial.cells[0].mean  # typed, not a dict
+    assert SweepDocument.load(serial.results_file).provenance == doc.provenance
+
+
+def test_committed_default_results_round_trip():
+    """The shipped default sweep's results.json, read and written again, byte for byte."""
+    p = Path(__file__).resolve().parents[2] / "results" / "sweeps" / "default" / "results.json"
+    text = p.read_text(encoding="utf-8")
+    assert SweepDocument.from_json(text, p).to_json() == text
+
+
+def _edit(key_path: tuple, value=None, delete: bool = False):
+    def apply(d: dict) -> None:
+        for k in key_path[:-1]:
+            d = d[k]
+        if delete:
+            del d[key_path[-1]]
+        else:
+            d[key_path[-1]] = value
+
+    return apply
+
+
+BAD_RESULTS = [
+    (_edit(("schema",), "lct-opt/gainset"), "schema", "expected 'lct-opt/sweep'"),
+    (_edit(("schema_version",), 2), "schema_version", "expected 1, got 2"),
+    (_edit(("cells", 3, "mean_rms_arcsec"), delete=True), "cells[3].mean_rms_arcsec", "missing"),
+    (_edit(("axes", "mean_speed", 1), "fast"), "axes.mean_speed[1]", "expected a number"),
+    (_edit(("provenance", "colour"), "blue"), "provenance.colour", "unknown field"),
+    (
+        _edit(("provenance", "base_scenario", "window_s"), [10.0]),
+        "provenance.base_scenario.window_s",
+        "a list of 2",
+    ),
+    (_edit(("cells", 0, "diverged", 0), "no"), "cells[0].diverged[0]", "true or false"),
+]
+
+
+@pytest.mark.parametrize(("edit", "field", "hint"), BAD_RESULTS)
+def test_malformed_results_name_file_field_and_fix(serial, tmp_path, edit, field, hint):
+    d = json.loads(serial.results_file.read_text(encoding="utf-8"))
+    edit(d)
+    p = tmp_path / "results.json"
+    p.write_text(json.dumps(d))
+    with pytest.raises(ConfigError) as err:
+        SweepDocument.load(tmp_path)
+    msg = str(err.value)
+    assert str(p) in msg and f"'{field}'" in msg and hint in msg and "Fix:" in msg, msg
+
+
+def test_missing_or_broken_results_file(tmp_path):
+    with pytest.raises(ConfigError, match="no sweep results here.*lct-opt sweep"):
+        SweepDocument.load(tmp_path)
+    (tmp_path / "results.json").write_text("{")
+    with pytest.raises(ConfigError, match="not valid JSON"):
+        write_report(tmp_path)
 
 
 def test_cache_key_covers_gains_seeds_and_wind(spec_file, tmp_path):
@@ -377,7 +441,7 @@ def test_retune_hook_tunes_then_scores_and_caches(tmp_path):
     tuned = cell.retuned["params"]
     assert tuned["lam"] != 0.002 and tuned["delta_h"] != 0.1  # moved off the default set
     assert cell.retuned["gainset"]["schema"] == "lct-opt/gainset"
-    assert res.document["cells"][0]["retuned"] == tuned
+    assert res.document.cells[0].retuned == tuned
     assert run_sweep(spec, tmp_path / "out", opts).stats.cells_cached == 1
 
 
@@ -395,7 +459,7 @@ def test_report_from_saved_results_only(serial):
     assert page.count("data:image/png;base64,") == len(files.figures) >= 4
     assert "http://" not in page.replace("http://www.w3.org", "") and "https://" not in page
     assert "<link" not in page and "<script" not in page
-    assert "diverged" in page and serial.document["provenance"]["model_hash"] in page
+    assert "diverged" in page and serial.document.provenance.model_hash in page
     rows = (serial.out / "cells.csv").read_text().splitlines()
     assert len(rows) == N_CELLS + 1
     div = [r for r in rows if ",R,100.0," in r]

@@ -18,11 +18,13 @@ from lct_opt.report.sweep.grids import (
     PAPER_CLAIM_REDUCTION_PCT,
     _grids,
     _name,
+    _plural,
     _reduction,
     _reference,
     envelope,
 )
 from lct_opt.studies.sweep.keys import PAPER_POINTS
+from lct_opt.studies.sweep.results import CellRecord, ParamAxisRecord, SweepDocument
 
 # -------------------------------------------------------------------------- figures
 
@@ -76,7 +78,7 @@ def _panel_grid(n: int) -> tuple[int, int]:
     return math.ceil(n / cols), cols
 
 
-def fig_heatmaps(doc: dict, path: Path) -> Path:
+def fig_heatmaps(doc: SweepDocument, path: Path) -> Path:
     """RMS heat maps over (mean speed, gust amplitude), one panel per controller."""
     from matplotlib.colors import TwoSlopeNorm
     from matplotlib.lines import Line2D
@@ -139,7 +141,7 @@ def fig_heatmaps(doc: dict, path: Path) -> Path:
     return save_figure(fig, path, dpi=FIGURE_DPI)
 
 
-def fig_tolerance(doc: dict, path: Path) -> Path:
+def fig_tolerance(doc: SweepDocument, path: Path) -> Path:
     """Largest tolerated wind at 3 and 10 arcsec: speed per gust and gust per speed."""
     V, A, grids = _grids(doc)
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12.5, 4.2), constrained_layout=True)
@@ -184,7 +186,7 @@ def fig_tolerance(doc: dict, path: Path) -> Path:
     return save_figure(fig, path, dpi=FIGURE_DPI)
 
 
-def fig_reduction(doc: dict, path: Path) -> Path | None:
+def fig_reduction(doc: SweepDocument, path: Path) -> Path | None:
     """Percentage reduction of the RMS against P per grid point, one panel per controller."""
     from matplotlib.colors import TwoSlopeNorm
 
@@ -227,76 +229,66 @@ def fig_reduction(doc: dict, path: Path) -> Path | None:
     return save_figure(fig, path, dpi=FIGURE_DPI)
 
 
-def _param_cells(doc: dict, i: int, name: str) -> list[dict]:
-    cells = [c for c in doc["cells"] if c["kind"] == "param" and c["sweep"] == i]
-    return sorted((c for c in cells if c["param"] == name), key=lambda c: c["value"])
+def _param_cells(doc: SweepDocument, i: int, name: str) -> list[CellRecord]:
+    """The cells of parameter sweep ``i`` that vary ``name``, by increasing value."""
+    cells = [c for c in doc.cells if c.kind == "param" and c.sweep == i and c.param == name]
+    return sorted(cells, key=lambda c: c.value)
 
 
-def fig_param_sweep(doc: dict, i: int, path: Path) -> Path:
-    """Curves of one parameter sweep: mean RMS over seeds with a ± one std band per axis."""
-    ps = doc["param_sweeps"][i]
-    n = len(ps["axes"])
-    cols = min(n, 3)
-    rows = math.ceil(n / cols)
-    fig, axes = plt.subplots(
-        rows, cols, figsize=(4.6 * cols, 3.6 * rows), squeeze=False, constrained_layout=True
-    )
-    color = COLORS.get(ps["controller"], "C0")
-    for k, axis in enumerate(ps["axes"]):
-        ax = axes[k // cols][k % cols]
-        cells = _param_cells(doc, i, axis["name"])
-        x = np.array([c["value"] for c in cells], dtype=float)
-        m = np.array(
-            [np.nan if c["mean_rms_arcsec"] is None else c["mean_rms_arcsec"] for c in cells]
+def _param_panel(ax, cells: list[CellRecord], axis: ParamAxisRecord, color: str) -> None:
+    """One axis of a parameter sweep: mean RMS over seeds (arcsec) with a ± one std band."""
+    x = np.array([c.value for c in cells], dtype=float)
+    m = np.array([np.nan if c.mean_rms_arcsec is None else c.mean_rms_arcsec for c in cells])
+    s = np.array([np.nan if c.std_rms_arcsec is None else c.std_rms_arcsec for c in cells])
+    div = np.array([c.n_diverged > 0 for c in cells])
+    ok = np.isfinite(m)
+    if ok.any():
+        ax.fill_between(
+            x[ok],
+            (m - s)[ok],
+            (m + s)[ok],
+            color=color,
+            alpha=0.22,
+            lw=0,
+            label="± 1 std over seeds",
         )
-        s = np.array(
-            [np.nan if c["std_rms_arcsec"] is None else c["std_rms_arcsec"] for c in cells]
+        ax.plot(x[ok], m[ok], "-o", color=color, ms=4, lw=1.5, label="mean over seeds")
+    if (x > 0).all() and x.size > 1 and x.max() / x.min() >= 10:
+        ax.set_xscale("log")
+    ax.axhline(3.0, color="k", ls="--", lw=0.9, label='3" requirement')
+    if axis.base is not None:
+        ax.axvline(axis.base, color="0.4", ls=":", lw=1.0, label="gain-set value")
+    top = max(float(np.nanmax(m + s)) if ok.any() else 3.0, 3.0) * 1.15
+    ax.set_ylim(0.0, top)
+    if div.any():
+        ax.plot(
+            x[div],
+            np.full(div.sum(), top * 0.95),
+            "x",
+            color="tab:red",
+            ms=8,
+            mew=2,
+            label="diverged",
+            clip_on=False,
         )
-        div = np.array([c["n_diverged"] > 0 for c in cells])
-        ok = np.isfinite(m)
-        if ok.any():
-            ax.fill_between(
-                x[ok],
-                (m - s)[ok],
-                (m + s)[ok],
-                color=color,
-                alpha=0.22,
-                lw=0,
-                label="± 1 std over seeds",
-            )
-            ax.plot(x[ok], m[ok], "-o", color=color, ms=4, lw=1.5, label="mean over seeds")
-        if (x > 0).all() and x.size > 1 and x.max() / x.min() >= 10:
-            ax.set_xscale("log")
-        ax.axhline(3.0, color="k", ls="--", lw=0.9, label='3" requirement')
-        if axis["base"] is not None:
-            ax.axvline(axis["base"], color="0.4", ls=":", lw=1.0, label="gain-set value")
-        top = max(float(np.nanmax(m + s)) if ok.any() else 3.0, 3.0) * 1.15
-        ax.set_ylim(0.0, top)
-        if div.any():
-            ax.plot(
-                x[div],
-                np.full(div.sum(), top * 0.95),
-                "x",
-                color="tab:red",
-                ms=8,
-                mew=2,
-                label="diverged",
-                clip_on=False,
-            )
-        if not ok.any():
-            ax.text(
-                0.5,
-                0.5,
-                "diverged at every value",
-                transform=ax.transAxes,
-                ha="center",
-                va="center",
-                color="tab:red",
-            )
-        unit = f" [{axis['unit']}]" if axis["unit"] else ""
-        ax.set_xlabel(f"{axis['name']}{unit}")
-        ax.set_ylabel("RMS [arcsec]")
-        ax.grid(alpha=0.3)
+    if not ok.any():
+        ax.text(
+            0.5,
+            0.5,
+            "diverged at every value",
+            transform=ax.transAxes,
+            ha="center",
+            va="center",
+            color="tab:red",
+        )
+    unit = f" [{axis.unit}]" if axis.unit else ""
+    ax.set_xlabel(f"{axis.name}{unit}")
+    ax.set_ylabel("RMS [arcsec]")
+    ax.grid(alpha=0.3)
+
+
+def _shared_legend(fig, axes) -> None:
+    """One legend below the panels, each label once."""
     handles, labels = [], []
     for ax in axes.ravel():
         for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
@@ -306,12 +298,27 @@ def fig_param_sweep(doc: dict, i: int, path: Path) -> Path:
     fig.legend(
         handles, labels, loc="outside lower center", ncol=len(labels), fontsize=8, frameon=False
     )
+
+
+def fig_param_sweep(doc: SweepDocument, i: int, path: Path) -> Path:
+    """Curves of one parameter sweep: mean RMS over seeds with a ± one std band per axis."""
+    ps = doc.param_sweeps[i]
+    n = len(ps.axes)
+    cols = min(n, 3)
+    rows = math.ceil(n / cols)
+    fig, axes = plt.subplots(
+        rows, cols, figsize=(4.6 * cols, 3.6 * rows), squeeze=False, constrained_layout=True
+    )
+    color = COLORS.get(ps.controller, "C0")
+    for k, axis in enumerate(ps.axes):
+        _param_panel(axes[k // cols][k % cols], _param_cells(doc, i, axis.name), axis, color)
+    _shared_legend(fig, axes)
     for k in range(n, rows * cols):
         axes[k // cols][k % cols].set_visible(False)
     fig.suptitle(
-        f"{ps['label'] if ps['label'] != ps['controller'] else _name(ps['controller'])} at "
-        f"{ps['mean_speed']:g} m/s mean, {ps['gust_amplitude']:g} m/s gusts, "
-        f"{len(ps['seeds'])} seeds; one parameter varied at a time",
+        f"{ps.label if ps.label != ps.controller else _name(ps.controller)} at "
+        f"{ps.mean_speed:g} m/s mean, {ps.gust_amplitude:g} m/s gusts, "
+        f"{_plural(len(ps.seeds), 'seed')}; one parameter varied at a time",
         fontsize=10,
     )
     return save_figure(fig, path, dpi=FIGURE_DPI)

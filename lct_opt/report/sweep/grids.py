@@ -1,6 +1,7 @@
-"""The sweep results read as wind grids: RMS per controller, pass masks, envelopes.
+"""The sweep results read as wind grids: RMS per controller, pass masks, envelopes, wording.
 
-Owns the reading of ``results.json`` into arrays for the report. Must not simulate or draw.
+Owns the reading of a :class:`SweepDocument` into arrays for the report, and the small
+phrases every section shares. Must not simulate or draw.
 """
 
 from __future__ import annotations
@@ -11,12 +12,18 @@ import numpy as np
 
 from lct_opt.report.compare import LABELS
 from lct_opt.studies.sweep.keys import PAPER_POINTS
+from lct_opt.studies.sweep.results import SweepDocument
 
 LEVELS_ARCSEC = (3.0, 10.0)
 """Pointing levels of the tolerance tables, arcsec RMS: the requirement and a 10 arcsec mark."""
 
 PAPER_CLAIM_REDUCTION_PCT = 90.0
 """The paper's claimed RMS reduction of H-inf+LQR-DOB against P (seed §4.2), percent."""
+
+PAPER_MISSES_3 = ((15.0, 10.0), (20.0, 6.0), (20.0, 10.0))
+"""The paper's cases (mean speed, gust amplitude), m/s, where its H-inf+LQR-DOB misses
+3 arcsec (seed §4.2: 15 m/s with 10 m/s gusts, 20 m/s with gusts above 6 m/s); P misses it
+at all nine."""
 
 FIGURE_DPI = 110
 """Resolution of the PNG figures, dots per inch."""
@@ -51,39 +58,31 @@ def _name(controller: str) -> str:
     return LABELS.get(controller, controller)
 
 
-def _grids(doc: dict) -> tuple[np.ndarray, np.ndarray, list[_Grid]]:
-    V = np.array(doc["axes"]["mean_speed"], dtype=float)
-    A = np.array(doc["axes"]["gust_amplitude"], dtype=float)
+def _grids(doc: SweepDocument) -> tuple[np.ndarray, np.ndarray, list[_Grid]]:
+    """Grid axes (m/s) and one :class:`_Grid` per controller entry, in the spec's order."""
+    V = np.array(doc.axes.mean_speed, dtype=float)
+    A = np.array(doc.axes.gust_amplitude, dtype=float)
     iv = {float(v): j for j, v in enumerate(V)}
     ia = {float(a): i for i, a in enumerate(A)}
     out = []
-    for ent in doc["controllers"]:
+    for ent in doc.controllers:
         shape = (len(A), len(V))
         mean, std = np.full(shape, np.nan), np.full(shape, np.nan)
         div, present = np.zeros(shape, bool), np.zeros(shape, bool)
         reasons: list[str] = []
-        for c in doc["cells"]:
-            if c["kind"] != "grid" or c["label"] != ent["label"]:
+        for c in doc.cells:
+            if c.kind != "grid" or c.label != ent.label:
                 continue
-            i, j = ia[float(c["gust_amplitude"])], iv[float(c["mean_speed"])]
+            i, j = ia[float(c.gust_amplitude)], iv[float(c.mean_speed)]
             present[i, j] = True
-            div[i, j] = c["n_diverged"] > 0
-            if c["mean_rms_arcsec"] is not None:
-                mean[i, j] = c["mean_rms_arcsec"]
-                std[i, j] = c["std_rms_arcsec"]
-            if c["reason"]:
-                reasons.append(c["reason"])
+            div[i, j] = c.n_diverged > 0
+            if c.mean_rms_arcsec is not None:
+                mean[i, j] = c.mean_rms_arcsec
+                std[i, j] = c.std_rms_arcsec
+            if c.reason:
+                reasons.append(c.reason)
         out.append(
-            _Grid(
-                ent["label"],
-                ent["controller"],
-                ent["gains"],
-                mean,
-                std,
-                div,
-                present,
-                tuple(reasons),
-            )
+            _Grid(ent.label, ent.controller, ent.gains, mean, std, div, present, tuple(reasons))
         )
     return V, A, out
 
@@ -156,11 +155,27 @@ def _paper_gusts(A: np.ndarray) -> list[int]:
     return idx
 
 
-# ------------------------------------------------------------------------- headline
+# ------------------------------------------------------------------------- wording
 
 
 def _pct(n: int, d: int) -> str:
     return f"{100.0 * n / d:.0f} %" if d else "—"
+
+
+def _span(values: np.ndarray) -> str:
+    """``"5–25"`` for an axis, or ``"15"`` when it has one value (m/s, unit left out)."""
+    lo, hi = float(values[0]), float(values[-1])
+    return f"{lo:g}" if lo == hi else f"{lo:g}–{hi:g}"
+
+
+def _plural(n: int, noun: str, nouns: str | None = None) -> str:
+    """``"1 seed"``, ``"8 seeds"``."""
+    return f"{n} {noun if n == 1 else (nouns or noun + 's')}"
+
+
+def _and(items: list[str]) -> str:
+    """``"a"``, ``"a and b"``, ``"a, b and c"``."""
+    return items[0] if len(items) == 1 else ", ".join(items[:-1]) + " and " + items[-1]
 
 
 def _paper_on_grid(V: np.ndarray, A: np.ndarray) -> list[tuple[int, int]]:
@@ -173,8 +188,14 @@ def _paper_on_grid(V: np.ndarray, A: np.ndarray) -> list[tuple[int, int]]:
     return out
 
 
-def _reach(env: tuple[float | None, bool]) -> str:
+def _reach(env: tuple[float | None, bool], row_ok: np.ndarray, V: np.ndarray) -> str:
+    """Where along the mean speeds one gust row meets a level, in words."""
     v, edge = env
     if v is None:
-        return "nowhere"
-    return "at every mean speed on the grid" if edge else f"up to {v:g} m/s mean"
+        k = int(row_ok.sum())
+        if k == 0:
+            return "nowhere"
+        return f"at {k} of {len(V)} mean speeds but not at {V[0]:g} m/s mean"
+    if not edge:
+        return f"up to {v:g} m/s mean"
+    return "at every mean speed on the grid" if len(V) > 1 else f"at {v:g} m/s mean"

@@ -6,6 +6,7 @@ Owns the rows. Every number comes from the saved results; must not simulate.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 from lct_opt.report.sweep.grids import (
     LEVELS_ARCSEC,
@@ -17,6 +18,10 @@ from lct_opt.report.sweep.grids import (
     envelope,
 )
 from lct_opt.studies.sweep.keys import PAPER_POINTS
+from lct_opt.studies.sweep.results import GainSetRecord, SweepDocument, SweepStats
+
+GAIN_KEYS = ("K_p", "L2", "lam", "Q", "R", "k_b", "k_f", "delta_h", "hysteresis")
+"""The gain-set parameters the report lists, in this order."""
 
 # --------------------------------------------------------------------------- tables
 
@@ -29,61 +34,73 @@ def _rms_text(mean: float, std: float, diverged: bool, n_seeds: int) -> str:
     return f"{mean:.2f}" if n_seeds < 2 else f"{mean:.2f} ± {std:.2f}"
 
 
-def tolerance_rows(doc: dict) -> list[dict]:
+def tolerance_rows(doc: SweepDocument) -> list[dict]:
     """Largest wind meeting each level: per gust amplitude and per mean speed."""
     V, A, grids = _grids(doc)
     rows = []
     for g in grids:
         for level in LEVELS_ARCSEC:
             ok = g.meets(level)
-            for i, (v, edge) in enumerate(envelope(ok, V)):
-                rows.append(
+            for given, at, largest, env in (
+                ("gust_amplitude", A, "mean_speed", envelope(ok, V)),
+                ("mean_speed", V, "gust_amplitude", envelope(ok.T, A)),
+            ):
+                rows += [
                     {
                         "label": g.display,
                         "level_arcsec": level,
-                        "given": "gust_amplitude",
-                        "at_mps": float(A[i]),
-                        "largest": "mean_speed",
+                        "given": given,
+                        "at_mps": float(at[i]),
+                        "largest": largest,
                         "value_mps": v,
                         "beyond_grid": edge,
                     }
-                )
-            for j, (a, edge) in enumerate(envelope(ok.T, A)):
-                rows.append(
-                    {
-                        "label": g.display,
-                        "level_arcsec": level,
-                        "given": "mean_speed",
-                        "at_mps": float(V[j]),
-                        "largest": "gust_amplitude",
-                        "value_mps": a,
-                        "beyond_grid": edge,
-                    }
-                )
+                    for i, (v, edge) in enumerate(env)
+                ]
     return rows
 
 
-def paper_point_rows(doc: dict) -> list[dict]:
+@dataclass(frozen=True)
+class PaperCell:
+    """One controller at one paper case: RMS text (arcsec), pass, divergence, reduction (%)."""
+
+    text: str
+    meets: bool
+    diverged: bool
+    reduction: float | None
+
+
+@dataclass(frozen=True)
+class PaperPointRow:
+    """One of the paper's cases: its name, the nearest grid point (m/s) and a cell per
+    controller (by display name)."""
+
+    case: str
+    grid_point: tuple[float, float]
+    cells: dict[str, PaperCell]
+
+
+def paper_point_rows(doc: SweepDocument) -> list[PaperPointRow]:
     """RMS at the grid points nearest the paper's nine cases, per controller."""
     V, A, grids = _grids(doc)
     ref = _reference(grids)
-    n_seeds = len(doc["axes"]["seeds"])
+    n_seeds = len(doc.axes.seeds)
     rows = []
     for v, a in PAPER_POINTS:
         j, i = _nearest_index(V, v), _nearest_index(A, a)
-        row = {"case": f"v{v:g}-a{a:g}", "grid_point": (float(V[j]), float(A[i])), "cells": {}}
+        cells = {}
         for g in grids:
             red = None
             if ref is not None and g is not ref:
                 r = _reduction(g, ref)[i, j]
                 red = float(r) if math.isfinite(r) else None
-            row["cells"][g.display] = {
-                "text": _rms_text(g.mean[i, j], g.std[i, j], bool(g.diverged[i, j]), n_seeds),
-                "meets": bool(g.meets(3.0)[i, j]),
-                "diverged": bool(g.diverged[i, j]),
-                "reduction": red,
-            }
-        rows.append(row)
+            cells[g.display] = PaperCell(
+                _rms_text(g.mean[i, j], g.std[i, j], bool(g.diverged[i, j]), n_seeds),
+                bool(g.meets(3.0)[i, j]),
+                bool(g.diverged[i, j]),
+                red,
+            )
+        rows.append(PaperPointRow(f"v{v:g}-a{a:g}", (float(V[j]), float(A[i])), cells))
     return rows
 
 
@@ -93,32 +110,40 @@ def _used_by(tag: str) -> str:
     return f"{_name(label)} ({kind}" if label else tag
 
 
-def _gain_rows(doc: dict) -> list[dict]:
-    keys = ("K_p", "L2", "lam", "Q", "R", "k_b", "k_f", "delta_h", "hysteresis")
-    rows = []
-    for h, gs in doc["gain_sets"].items():
-        params = {}
-        for k in keys:
-            v = gs["params"][k]["value"]
-            if k == "K_p" and v is None:
-                v = gs.get("K_p_model")
-            params[k] = v
-        hinf = gs["hinf"]
-        rows.append(
-            {
-                "used_by": ", ".join(_used_by(u) for u in gs["used_by"]),
-                "source": gs["source"] + (f" → {gs['scenario']}" if gs["scenario"] else ""),
-                "file": gs["file"],
-                "file_sha256": gs["file_sha256"][:12],
-                "content_hash": h[:12],
-                "params": params,
-                "units": {k: gs["params"][k]["unit"] for k in keys},
-                "hinf": "—"
-                if hinf is None
-                else f"order {hinf['order']}, {hinf['sha256'][:12]} ({hinf['source']})",
-            }
-        )
-    return rows
+@dataclass(frozen=True)
+class GainColumn:
+    """One gain set as a column of the gain table (texts, and values in their units)."""
+
+    used_by: str
+    source: str
+    file: str
+    file_sha256: str
+    content_hash: str
+    params: dict[str, object]
+    units: dict[str, str]
+    hinf: str
+
+
+def _gain_column(h: str, gs: GainSetRecord) -> GainColumn:
+    params: dict[str, object] = {}
+    for k in GAIN_KEYS:
+        v = gs.params[k].value
+        params[k] = gs.K_p_model if k == "K_p" and v is None else v
+    hinf = gs.hinf
+    return GainColumn(
+        used_by=", ".join(_used_by(u) for u in gs.used_by),
+        source=gs.source + (f" → {gs.scenario}" if gs.scenario else ""),
+        file=gs.file,
+        file_sha256=gs.file_sha256[:12],
+        content_hash=h[:12],
+        params=params,
+        units={k: gs.params[k].unit for k in GAIN_KEYS},
+        hinf="—" if hinf is None else f"order {hinf.order}, {hinf.sha256[:12]} ({hinf.source})",
+    )
+
+
+def _gain_rows(doc: SweepDocument) -> list[GainColumn]:
+    return [_gain_column(h, gs) for h, gs in doc.gain_sets.items()]
 
 
 def _num(v) -> str:
@@ -131,72 +156,73 @@ def _num(v) -> str:
     return str(v)
 
 
-def _provenance_rows(doc: dict, run: dict | None, results_sha: str) -> list[tuple[str, str]]:
-    p = doc["provenance"]
-    b = p["base_scenario"]
+def _provenance_rows(
+    doc: SweepDocument, run: SweepStats | None, results_sha: str
+) -> list[tuple[str, str]]:
+    p = doc.provenance
+    b = p.base_scenario
     rows = [
         ("results file", f"results.json, sha256 {results_sha}"),
-        ("spec", f"{doc['spec']['file']} (sha256 {p['spec_hash']})"),
+        ("spec", f"{doc.spec.file} (sha256 {p.spec_hash})"),
         (
             "model",
-            f"{p['model_file']} (model hash {p['model_hash']})"
-            + (f", calibration {p['calibration_file']}" if p["calibration_file"] else ""),
+            f"{p.model_file} (model hash {p.model_hash})"
+            + (f", calibration {p.calibration_file}" if p.calibration_file else ""),
         ),
-        ("package", f"lct-opt {p['package_version']}"),
-        ("numerics source hash", f"{p['numerics_hash']} over {', '.join(p['numerics_files'])}"),
-        ("libraries", ", ".join(f"{k} {v}" for k, v in p["libraries"].items())),
+        ("package", f"lct-opt {p.package_version}"),
+        ("numerics source hash", f"{p.numerics_hash} over {', '.join(p.numerics_files)}"),
+        ("libraries", ", ".join(f"{k} {v}" for k, v in p.libraries.items())),
         (
             "base scenario",
-            f"{b['name']} (hash {b['hash'][:16]}): dt {b['dt_s'] * 1e3:g} ms, horizon "
-            f"{b['horizon_s']:g} s, window {b['window_s'][0]:g}–{b['window_s'][1]:g} s, step "
-            f"{b['step_deg']:g} deg, gust scaling {b['gust_scaling']}",
+            f"{b.name} (hash {b.hash[:16]}): dt {b.dt_s * 1e3:g} ms, horizon "
+            f"{b.horizon_s:g} s, window {b.window_s[0]:g}–{b.window_s[1]:g} s, step "
+            f"{b.step_deg:g} deg, gust scaling {b.gust_scaling}",
         ),
-        ("seeds", f"{p['seeds']} on the grid; {p['seeding']} with gust_seed {b['gust_seed']}"),
+        ("seeds", f"{list(p.seeds)} on the grid; {p.seeding} with gust_seed {b.gust_seed}"),
         (
             "divergence",
-            f"|e| > {p['sim_options']['divergence_bound_deg']:g} deg, a non-finite "
+            f"|e| > {p.sim_options.divergence_bound_deg:g} deg, a non-finite "
             "state, or a linearly unstable tracking loop (spectral radius >= 1)",
         ),
-        ("cells", f"{len(doc['cells'])} (cache schema {p['cache_schema']})"),
+        ("cells", f"{len(doc.cells)} (cache schema {p.cache_schema})"),
     ]
     if run is not None:
-        s = run["stats"]
         rows.append(
             (
                 "last run",
-                f"{s['cells_computed']} cells computed, {s['cells_cached']} from the cache, "
-                f"{s['runs_computed']} runs in {s['wall_s']:.1f} s on {s['executor']} "
-                f"({s['workers']} worker(s), {s['batches']} tasks)",
+                f"{run.cells_computed} cells computed, {run.cells_cached} from the cache, "
+                f"{run.runs_computed} runs in {run.wall_s:.1f} s on {run.executor} "
+                f"({run.workers} worker(s), {run.batches} tasks)",
             )
         )
     return rows
 
 
-def _cells_csv_rows(doc: dict) -> list[dict]:
+def _cells_csv_rows(doc: SweepDocument) -> list[dict]:
     return [
         {
-            "kind": c["kind"],
-            "label": c["label"],
-            "controller": c["controller"],
-            "mean_speed_mps": c["mean_speed"],
-            "gust_amplitude_mps": c["gust_amplitude"],
-            "param": c["param"],
-            "value": c["value"],
-            "n_seeds": len(c["seeds"]),
-            "mean_rms_arcsec": c["mean_rms_arcsec"],
-            "std_rms_arcsec": c["std_rms_arcsec"],
-            "n_diverged": c["n_diverged"],
-            "diverged": c["n_diverged"] > 0,
-            "reason": c["reason"],
-            "spectral_radius": c["spectral_radius"],
-            "gain_set": c["gain_set"][:12],
-            "key": c["key"],
+            "kind": c.kind,
+            "label": c.label,
+            "controller": c.controller,
+            "mean_speed_mps": c.mean_speed,
+            "gust_amplitude_mps": c.gust_amplitude,
+            "param": c.param,
+            "value": c.value,
+            "n_seeds": len(c.seeds),
+            "mean_rms_arcsec": c.mean_rms_arcsec,
+            "std_rms_arcsec": c.std_rms_arcsec,
+            "n_diverged": c.n_diverged,
+            "diverged": c.n_diverged > 0,
+            "reason": c.reason,
+            "spectral_radius": c.spectral_radius,
+            "gain_set": c.gain_set[:12],
+            "key": c.key,
         }
-        for c in doc["cells"]
+        for c in doc.cells
     ]
 
 
-def _reduction_csv_rows(doc: dict) -> list[dict]:
+def _reduction_csv_rows(doc: SweepDocument) -> list[dict]:
     V, A, grids = _grids(doc)
     ref = _reference(grids)
     rows: list[dict] = []

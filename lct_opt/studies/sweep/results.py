@@ -1,38 +1,36 @@
-"""Sweep results: per-cell scores, statistics, and the schema-versioned results document.
+"""Sweep results: per-cell scores, statistics, and the typed ``results.json`` document.
 
-Owns the results.json format. Must not simulate or plot.
+Owns the results.json format (:class:`SweepDocument` and its records, written and read back
+byte for byte). Must not simulate, plot or format.
 """
 
 from __future__ import annotations
 
 import json
-from dataclasses import asdict, dataclass, field
+import types
+import typing
+from dataclasses import dataclass, field, fields, is_dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from lct_opt.controllers.gains import UNITS
+from lct_opt.io.atomic import atomic_write_text
 from lct_opt.io.errors import ConfigError
-from lct_opt.model.params import ModelData
-from lct_opt.studies.sweep.keys import (
-    CACHE_SCHEMA,
-    NUMERICS_SOURCES,
-    REQUIREMENT_ARCSEC,
-    SIM_OPTIONS,
-    _finite,
-    library_versions,
-    source_hash,
-)
+from lct_opt.loop.simulator import SimOptions
+from lct_opt.studies.sweep.keys import _finite
 from lct_opt.studies.sweep.plan import Cell, _Planned
-from lct_opt.studies.sweep.spec import SweepSpec, _display_path
-from lct_opt.tuning.gainfile import package_version
+from lct_opt.studies.sweep.spec import SweepSpec
 
 SCHEMA = "lct-opt/sweep"
 SCHEMA_VERSION = 1
 """Version 1 of ``results.json``: schema, schema_version, name, spec {file, hash, text}, axes
-{mean_speed, gust_amplitude, seeds}, controllers [...], param_sweeps [...], gain_sets {hash:
-{...}}, provenance {...}, cells [...]. It holds no wall times, so the same spec gives the same
-file byte for byte; timings go to ``run.json``."""
+{mean_speed, gust_amplitude, seeds, units}, controllers [...], param_sweeps [...], gain_sets
+{hash: {...}}, provenance {...}, cells [...] (the fields of :class:`SweepDocument`). It holds
+no wall times, so the same spec gives the same file byte for byte; timings go to
+``run.json``."""
+
+_RERUN = "re-run the sweep with this version of lct-opt (`lct-opt sweep SPEC --out DIR`)"
 
 
 # ----------------------------------------------------------------------------- results
@@ -92,31 +90,36 @@ class CellResult:
             return float("nan")
         return float(np.std(self.rms_arcsec, ddof=1)) if len(self.rms_arcsec) > 1 else 0.0
 
-    def to_dict(self) -> dict:
+    def record(self) -> CellRecord:
+        """The cell as ``results.json`` stores it (NaN scores become None)."""
         c = self.cell
-        return {
-            "key": self.key,
-            "kind": c.kind,
-            "label": c.label,
-            "controller": c.controller,
-            "mean_speed": c.mean_speed,
-            "gust_amplitude": c.gust_amplitude,
-            "param": c.param,
-            "value": c.value,
-            "sweep": c.sweep,
-            "seeds": list(c.seeds),
-            "rms_arcsec": [_finite(x) for x in self.rms_arcsec],
-            "max_abs_arcsec": [_finite(x) for x in self.max_abs_arcsec],
-            "diverged": list(self.diverged),
-            "n_diverged": self.n_diverged,
-            "reason": self.reason,
-            "mean_rms_arcsec": _finite(self.mean),
-            "std_rms_arcsec": _finite(self.std),
-            "sat_fraction": list(self.sat_fraction),
-            "spectral_radius": self.spectral_radius,
-            "gain_set": self.gain_set,
-            "retuned": None if self.retuned is None else self.retuned["params"],
-        }
+        return CellRecord(
+            key=self.key,
+            kind=c.kind,
+            label=c.label,
+            controller=c.controller,
+            mean_speed=c.mean_speed,
+            gust_amplitude=c.gust_amplitude,
+            param=c.param,
+            value=c.value,
+            sweep=c.sweep,
+            seeds=tuple(c.seeds),
+            rms_arcsec=tuple(_finite(x) for x in self.rms_arcsec),
+            max_abs_arcsec=tuple(_finite(x) for x in self.max_abs_arcsec),
+            diverged=tuple(self.diverged),
+            n_diverged=self.n_diverged,
+            reason=self.reason,
+            mean_rms_arcsec=_finite(self.mean),
+            std_rms_arcsec=_finite(self.std),
+            sat_fraction=tuple(self.sat_fraction),
+            spectral_radius=self.spectral_radius,
+            gain_set=self.gain_set,
+            retuned=None if self.retuned is None else self.retuned["params"],
+        )
+
+    def to_dict(self) -> dict:
+        """The JSON object of :meth:`record`."""
+        return self.record().to_dict()
 
 
 def _cell_result(p: _Planned, r: dict) -> CellResult:
@@ -214,9 +217,8 @@ class SweepResult:
     spec : SweepSpec
     cells : tuple of CellResult
         In :func:`expand_cells` order.
-    gain_sets : dict
-        Content hash to the gain set's description (parameters, file, hashes).
-    provenance : dict
+    document : SweepDocument
+        What ``results.json`` holds.
     stats : SweepStats
     out : Path
         The output folder (``results.json``, ``run.json``, ``cache/``).
@@ -224,11 +226,9 @@ class SweepResult:
 
     spec: SweepSpec
     cells: tuple[CellResult, ...]
-    gain_sets: dict[str, dict]
-    provenance: dict
+    document: SweepDocument = field(repr=False)
     stats: SweepStats
     out: Path
-    document: dict = field(repr=False, default_factory=dict)
 
     def grid(self, label: str) -> np.ndarray:
         """Mean RMS per grid point, (n_gust, n_speed) arcsec; NaN where diverged."""
@@ -242,143 +242,417 @@ class SweepResult:
         return out
 
     @property
+    def gain_sets(self) -> dict[str, GainSetRecord]:
+        """Content hash to the gain set's record (parameters, file, hashes)."""
+        return self.document.gain_sets
+
+    @property
+    def provenance(self) -> Provenance:
+        return self.document.provenance
+
+    @property
     def results_file(self) -> Path:
         return self.out / "results.json"
 
 
-def _gain_set_doc(p: _Planned, model: ModelData) -> dict:
-    r = p.resolved
-    g = r.gains.as_dict()
-    return {
-        "source": r.source,
-        "file": r.file,
-        "file_sha256": r.file_sha256,
-        "scenario": r.scenario,
-        "params": {k: {"value": v, "unit": UNITS.get(k, "")} for k, v in g.items()},
-        "K_p_model": model.K_p,
-        "hinf": None
-        if r.hinf is None
-        else {"sha256": r.hinf_hash, "order": int(r.hinf.A.shape[0]), "source": r.hinf_source},
-        "used_by": [],
-    }
+# ------------------------------------------------------------------- the results file
 
 
-def _document(
-    spec: SweepSpec, model: ModelData, planned: list[_Planned], cells: list[CellResult]
-) -> tuple[dict, dict[str, dict], dict]:
-    gain_sets: dict[str, dict] = {}
-    for p, c in zip(planned, cells, strict=True):
-        if c.gain_set not in gain_sets:
-            gain_sets[c.gain_set] = _gain_set_doc(p, model)
-        used = gain_sets[c.gain_set]["used_by"]
-        tag = f"{c.cell.label} ({c.cell.kind})"
-        if tag not in used:
-            used.append(tag)
-    base = spec.base
-    prov = {
-        "model_hash": model.hash,
-        "model_file": _display_path(model.path),
-        "calibration_file": _display_path(model.calibration_path),
-        "spec_hash": spec.hash,
-        "spec_file": _display_path(spec.path),
-        "package_version": package_version(),
-        "numerics_hash": source_hash(),
-        "numerics_files": [_display_path(q) for q in NUMERICS_SOURCES],
-        "libraries": library_versions(),
-        "cache_schema": CACHE_SCHEMA,
-        "base_scenario": {
-            "name": base.name,
-            "hash": base.hash,
-            "dt_s": base.dt,
-            "horizon_s": base.horizon,
-            "window_s": list(base.window),
-            "step_deg": base.step_deg,
-            "gust_seed": base.seed,
-            "gust_scaling": base.gust_scaling,
-        },
-        "seeds": list(spec.seeds),
-        "seeding": "run seed s of every cell uses SeedSequence([gust_seed, s])",
-        "sim_options": asdict(SIM_OPTIONS),
-        "requirement_arcsec": REQUIREMENT_ARCSEC,
-    }
-    param_sweeps = []
-    for i, ps in enumerate(spec.param_sweeps):
-        base_cell = next(p for p in planned if p.cell.kind == "param" and p.cell.sweep == i)
-        base_gains = base_cell.resolved.gains
-        axes = []
-        for a in ps.axes:
-            bv = getattr(base_gains, a.name)
-            if bv is None:  # K_p from the model file
-                bv = model.K_p
-            axes.append({"name": a.name, "unit": a.unit, "values": list(a.values), "base": bv})
-        param_sweeps.append(
-            {
-                "label": ps.entry.label,
-                "controller": ps.entry.controller,
-                "gains": ps.entry.gains.describe(),
-                "mean_speed": ps.mean_speed,
-                "gust_amplitude": ps.gust_amplitude,
-                "seeds": list(ps.seeds),
-                "axes": axes,
-                "base_gain_set": base_cell.resolved.content_hash,
-            }
-        )
-    doc = {
-        "schema": SCHEMA,
-        "schema_version": SCHEMA_VERSION,
-        "name": spec.name,
-        "spec": {"file": _display_path(spec.path), "hash": spec.hash, "text": spec.text},
-        "axes": {
-            "mean_speed": list(spec.mean_speeds),
-            "gust_amplitude": list(spec.gust_amplitudes),
-            "seeds": list(spec.seeds),
-            "units": {"mean_speed": "m/s", "gust_amplitude": "m/s", "rms": "arcsec"},
-        },
-        "controllers": [
-            {
-                "label": e.label,
-                "controller": e.controller,
-                "gains": e.gains.describe(),
-                "retune": e.retune,
-            }
-            for e in spec.controllers
-        ],
-        "param_sweeps": param_sweeps,
-        "gain_sets": gain_sets,
-        "provenance": prov,
-        "cells": [c.to_dict() for c in cells],
-    }
-    return doc, gain_sets, prov
+class _Record:
+    """A frozen dataclass whose fields are, in name and meaning, the keys of one JSON object."""
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON object (lists for tuples, nested records as objects)."""
+        return _plain_record(self)
+
+    @classmethod
+    def from_dict(cls, obj: Any, where: str = "", path: str | Path | None = None) -> Any:
+        """Check and convert a parsed JSON object; ``where`` and ``path`` name it in errors.
+
+        Raises
+        ------
+        ConfigError
+            A field missing, unknown or of the wrong type (names the file and the field).
+        """
+        return _read(cls, obj, where, path)
 
 
-def load_results(path: str | Path) -> dict:
-    """Read a sweep's ``results.json`` (a folder or the file), checking its schema.
+def _plain_record(x: Any) -> dict[str, Any]:
+    return {f.name: _plain(getattr(x, f.name)) for f in fields(x)}
 
-    Raises
-    ------
-    ConfigError
-        Missing file, invalid JSON or another schema.
+
+def _plain(x: Any) -> Any:
+    if isinstance(x, _Record):
+        return x.to_dict()
+    if is_dataclass(x) and not isinstance(x, type):
+        return _plain_record(x)
+    if isinstance(x, tuple | list):
+        return [_plain(v) for v in x]
+    if isinstance(x, dict):
+        return {k: _plain(v) for k, v in x.items()}
+    return x
+
+
+def _at(where: str, key: str | int) -> str:
+    if isinstance(key, int):
+        return f"{where}[{key}]"
+    return f"{where}.{key}" if where else key
+
+
+def _bad(path: str | Path | None, where: str, expected: str, got: Any) -> ConfigError:
+    return ConfigError(path, where or "<top>", f"expected {expected}, got {got!r}", _RERUN)
+
+
+_SCALARS: dict[Any, tuple[str, tuple[type, ...]]] = {
+    float: ("a number", (int, float)),
+    int: ("an integer", (int,)),
+    bool: ("true or false", (bool,)),
+    str: ("a string", (str,)),
+}
+
+
+def _read(tp: Any, value: Any, where: str, path: str | Path | None) -> Any:
+    """``value`` (parsed JSON) as type ``tp``; numbers keep their JSON type, so bytes survive."""
+    origin = typing.get_origin(tp)
+    if tp is Any:
+        return value
+    if isinstance(tp, type) and is_dataclass(tp):
+        return _read_record(tp, value, where, path)
+    if origin in (types.UnionType, typing.Union):
+        return _read_union(typing.get_args(tp), value, where, path)
+    if origin is tuple:
+        return _read_tuple(typing.get_args(tp), value, where, path)
+    if origin is dict:
+        if not isinstance(value, dict):
+            raise _bad(path, where, "an object", value)
+        vt = typing.get_args(tp)[1]
+        return {k: _read(vt, v, _at(where, k), path) for k, v in value.items()}
+    what, ok = _SCALARS[tp]
+    if not isinstance(value, ok) or (tp is not bool and isinstance(value, bool)):
+        raise _bad(path, where, what, value)
+    return value
+
+
+def _read_union(args: tuple, value: Any, where: str, path: str | Path | None) -> Any:
+    if value is None and type(None) in args:
+        return None
+    options = [a for a in args if a is not type(None)]
+    for a in options[:-1]:
+        try:
+            return _read(a, value, where, path)
+        except ConfigError:
+            continue
+    return _read(options[-1], value, where, path)
+
+
+def _read_tuple(args: tuple, value: Any, where: str, path: str | Path | None) -> tuple:
+    if not isinstance(value, list):
+        raise _bad(path, where, "a list", value)
+    if args[-1] is Ellipsis:
+        args = (args[0],) * len(value)
+    elif len(args) != len(value):
+        raise _bad(path, where, f"a list of {len(args)}", value)
+    return tuple(
+        _read(t, v, _at(where, i), path) for i, (t, v) in enumerate(zip(args, value, strict=True))
+    )
+
+
+def _read_record(tp: type, value: Any, where: str, path: str | Path | None) -> Any:
+    if not isinstance(value, dict):
+        raise _bad(path, where, "an object", value)
+    hints = typing.get_type_hints(tp)
+    names = [f.name for f in fields(tp)]
+    unknown = sorted(set(value) - set(names))
+    if unknown:
+        raise ConfigError(path, _at(where, unknown[0]), "unknown field", _RERUN)
+    missing = [n for n in names if n not in value]
+    if missing:
+        raise ConfigError(path, _at(where, missing[0]), "missing", _RERUN)
+    return tp(**{n: _read(hints[n], value[n], _at(where, n), path) for n in names})
+
+
+@dataclass(frozen=True)
+class SpecRecord(_Record):
+    """The sweep spec: ``file`` (as outputs name it), its SHA-256 ``hash`` and its ``text``."""
+
+    file: str
+    hash: str
+    text: str
+
+
+@dataclass(frozen=True)
+class GridAxes(_Record):
+    """The wind grid.
+
+    Attributes
+    ----------
+    mean_speed, gust_amplitude : tuple of float
+        Increasing grid values, m/s.
+    seeds : tuple of int
+        Run seeds of every grid cell.
+    units : dict
+        Units of the axes and of the RMS (``"m/s"``, ``"arcsec"``).
     """
-    p = Path(path)
-    if p.is_dir():
-        p = p / "results.json"
-    try:
-        doc = json.loads(p.read_text(encoding="utf-8"))
-    except FileNotFoundError as exc:
-        raise ConfigError(
-            p, "<file>", "no sweep results here", "run `lct-opt sweep SPEC --out DIR` first"
-        ) from exc
-    except json.JSONDecodeError as exc:
-        raise ConfigError(p, "<syntax>", f"not valid JSON ({exc})", "re-run the sweep") from exc
-    if doc.get("schema") != SCHEMA:
-        raise ConfigError(
-            p, "schema", f"expected {SCHEMA!r}, got {doc.get('schema')!r}", "pass a sweep folder"
-        )
-    if doc.get("schema_version") != SCHEMA_VERSION:
-        raise ConfigError(
-            p,
-            "schema_version",
-            f"unsupported {doc.get('schema_version')!r}",
-            f"re-run the sweep with this version (schema {SCHEMA_VERSION})",
-        )
-    return doc
+
+    mean_speed: tuple[float, ...]
+    gust_amplitude: tuple[float, ...]
+    seeds: tuple[int, ...]
+    units: dict[str, str]
+
+
+@dataclass(frozen=True)
+class ControllerRecord(_Record):
+    """One controller entry: ``label``, ``controller`` name, ``gains`` source, ``retune``."""
+
+    label: str
+    controller: str
+    gains: str
+    retune: bool
+
+
+@dataclass(frozen=True)
+class ParamAxisRecord(_Record):
+    """One swept gain parameter: ``name``, ``unit``, its ``values`` and the gain set's ``base``
+    value (all in ``unit``)."""
+
+    name: str
+    unit: str
+    values: tuple[float, ...]
+    base: float | None
+
+
+@dataclass(frozen=True)
+class ParamSweepRecord(_Record):
+    """One parameter sweep: an entry at one wind (``mean_speed``, ``gust_amplitude``, m/s)
+    over ``seeds``, one parameter of ``axes`` varied at a time from the gain set whose content
+    hash is ``base_gain_set`` (a key of ``gain_sets``)."""
+
+    label: str
+    controller: str
+    gains: str
+    mean_speed: float
+    gust_amplitude: float
+    seeds: tuple[int, ...]
+    axes: tuple[ParamAxisRecord, ...]
+    base_gain_set: str
+
+
+@dataclass(frozen=True)
+class GainParam(_Record):
+    """One gain-set parameter: its ``value`` (number, flag, text or None) and ``unit``."""
+
+    value: float | bool | str | None
+    unit: str
+
+
+@dataclass(frozen=True)
+class HinfRecord(_Record):
+    """An H-inf feedback block: matrices' ``sha256``, state ``order`` and ``source``."""
+
+    sha256: str
+    order: int
+    source: str
+
+
+@dataclass(frozen=True)
+class GainSetRecord(_Record):
+    """A gain set used by the sweep.
+
+    Attributes
+    ----------
+    source, file, file_sha256 : str
+        The gain source's description, its file and the file's SHA-256.
+    scenario : str or None
+        The paper case whose tuned set this is (``tuned`` sources).
+    params : dict of GainParam
+    K_p_model : float
+        The model file's K_p (used where ``params["K_p"]`` is None), V/deg.
+    hinf : HinfRecord or None
+    used_by : tuple of str
+        ``"<label> (<kind>)"`` of the entries that use it.
+    """
+
+    source: str
+    file: str
+    file_sha256: str
+    scenario: str | None
+    params: dict[str, GainParam]
+    K_p_model: float
+    hinf: HinfRecord | None
+    used_by: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class BaseScenarioRecord(_Record):
+    """The base scenario every cell starts from.
+
+    Attributes
+    ----------
+    name, hash : str
+    dt_s, horizon_s : float
+        Time step and horizon, s.
+    window_s : tuple of float
+        Scoring window [t0, t1], s.
+    step_deg : float
+        Commanded step, deg.
+    gust_seed : int
+    gust_scaling : str
+    """
+
+    name: str
+    hash: str
+    dt_s: float
+    horizon_s: float
+    window_s: tuple[float, float]
+    step_deg: float
+    gust_seed: int
+    gust_scaling: str
+
+
+@dataclass(frozen=True)
+class Provenance(_Record):
+    """Where the numbers came from.
+
+    The model file and hash (``calibration_file`` is "" without a calibration overlay), the
+    spec, the package version, ``numerics_hash`` (SHA-256 over ``numerics_files``, the sources
+    that define a run's numbers), the numerical ``libraries``, the ``cache_schema``, the base
+    scenario, the grid ``seeds`` and how run seeds derive from them (``seeding``), the
+    simulator options of every run (:data:`lct_opt.studies.sweep.keys.SIM_OPTIONS`) and the
+    pointing requirement, arcsec RMS.
+    """
+
+    model_hash: str
+    model_file: str
+    calibration_file: str
+    spec_hash: str
+    spec_file: str
+    package_version: str
+    numerics_hash: str
+    numerics_files: tuple[str, ...]
+    libraries: dict[str, str]
+    cache_schema: int
+    base_scenario: BaseScenarioRecord
+    seeds: tuple[int, ...]
+    seeding: str
+    sim_options: SimOptions
+    requirement_arcsec: float
+
+
+@dataclass(frozen=True)
+class CellRecord(_Record):
+    """One cell as stored: its definition (:class:`Cell`) and scores over its seeds.
+
+    Scores are arcsec; None where a seed diverged (per seed) or any seed did (mean, std).
+    ``sat_fraction`` is the fraction of the window with the command saturated; ``retuned``
+    the retuned parameters (``retune`` entries) or None.
+    """
+
+    key: str
+    kind: str
+    label: str
+    controller: str
+    mean_speed: float
+    gust_amplitude: float
+    param: str | None
+    value: float | None
+    sweep: int | None
+    seeds: tuple[int, ...]
+    rms_arcsec: tuple[float | None, ...]
+    max_abs_arcsec: tuple[float | None, ...]
+    diverged: tuple[bool, ...]
+    n_diverged: int
+    reason: str
+    mean_rms_arcsec: float | None
+    std_rms_arcsec: float | None
+    sat_fraction: tuple[float, ...]
+    spectral_radius: float
+    gain_set: str
+    retuned: dict[str, Any] | None
+
+
+@dataclass(frozen=True)
+class SweepDocument(_Record):
+    """The content of a sweep's ``results.json`` (:data:`SCHEMA`, :data:`SCHEMA_VERSION`).
+
+    Attributes
+    ----------
+    name : str
+    spec : SpecRecord
+    axes : GridAxes
+    controllers : tuple of ControllerRecord
+    param_sweeps : tuple of ParamSweepRecord
+    gain_sets : dict of GainSetRecord
+        By content hash.
+    provenance : Provenance
+    cells : tuple of CellRecord
+        In :func:`lct_opt.studies.sweep.plan.expand_cells` order.
+    """
+
+    name: str
+    spec: SpecRecord
+    axes: GridAxes
+    controllers: tuple[ControllerRecord, ...]
+    param_sweeps: tuple[ParamSweepRecord, ...]
+    gain_sets: dict[str, GainSetRecord]
+    provenance: Provenance
+    cells: tuple[CellRecord, ...]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"schema": SCHEMA, "schema_version": SCHEMA_VERSION, **super().to_dict()}
+
+    @classmethod
+    def from_dict(cls, obj: Any, where: str = "", path: str | Path | None = None) -> SweepDocument:
+        """Check the schema and version, then every field.
+
+        Raises
+        ------
+        ConfigError
+            Another schema or version, or a field missing, unknown or of the wrong type.
+        """
+        if not isinstance(obj, dict):
+            raise _bad(path, where, "a JSON object", type(obj).__name__)
+        for key, want, fix in (
+            ("schema", SCHEMA, "pass the results.json of a sweep (or its folder)"),
+            ("schema_version", SCHEMA_VERSION, _RERUN),
+        ):
+            if obj.get(key) != want:
+                raise ConfigError(path, key, f"expected {want!r}, got {obj.get(key)!r}", fix)
+        rest = {k: v for k, v in obj.items() if k not in ("schema", "schema_version")}
+        return _read(cls, rest, where, path)
+
+    def to_json(self) -> str:
+        """The file's text: sorted keys, two-space indent, a trailing newline."""
+        return json.dumps(self.to_dict(), indent=2, sort_keys=True) + "\n"
+
+    @classmethod
+    def from_json(cls, text: str, path: str | Path | None = None) -> SweepDocument:
+        """Parse and check the text of a ``results.json`` (``path`` names it in errors)."""
+        try:
+            obj = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise ConfigError(path, "<syntax>", f"not valid JSON ({exc})", _RERUN) from exc
+        return cls.from_dict(obj, path=path)
+
+    def write(self, path: str | Path) -> Path:
+        """Write :meth:`to_json` to ``path`` atomically."""
+        return atomic_write_text(path, self.to_json())
+
+    @classmethod
+    def load(cls, path: str | Path) -> SweepDocument:
+        """Read a sweep's ``results.json`` (the file, or the folder holding it).
+
+        Raises
+        ------
+        ConfigError
+            No file, invalid JSON, another schema or version, or a malformed field.
+        """
+        p = Path(path)
+        if p.is_dir():
+            p = p / "results.json"
+        try:
+            text = p.read_text(encoding="utf-8")
+        except FileNotFoundError as exc:
+            raise ConfigError(
+                p, "<file>", "no sweep results here", "run `lct-opt sweep SPEC --out DIR` first"
+            ) from exc
+        return cls.from_json(text, p)

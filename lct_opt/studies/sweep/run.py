@@ -13,23 +13,43 @@ from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+from lct_opt.controllers.gains import UNITS
 from lct_opt.io.atomic import atomic_write_json
 from lct_opt.loop.simulator import Simulator
 from lct_opt.loop.structure import LoopStructure
-from lct_opt.model.params import load_model
+from lct_opt.model.params import ModelData, load_model
 from lct_opt.model.scenario import Scenario
 from lct_opt.parallel.executors import Executor, ExecutorOptions, make_executor
 from lct_opt.studies.sweep.batch import BATCH_RUNS, BatchTask, make_batches, run_batch
-from lct_opt.studies.sweep.keys import SIM_OPTIONS
+from lct_opt.studies.sweep.keys import (
+    CACHE_SCHEMA,
+    NUMERICS_SOURCES,
+    REQUIREMENT_ARCSEC,
+    SIM_OPTIONS,
+    library_versions,
+    source_hash,
+)
 from lct_opt.studies.sweep.plan import _Planned, plan_cells
 from lct_opt.studies.sweep.results import (
+    BaseScenarioRecord,
+    CellResult,
+    ControllerRecord,
+    GainParam,
+    GainSetRecord,
+    GridAxes,
+    HinfRecord,
+    ParamAxisRecord,
+    ParamSweepRecord,
+    Provenance,
+    SpecRecord,
+    SweepDocument,
     SweepProgress,
     SweepResult,
     SweepStats,
     _cell_result,
-    _document,
 )
-from lct_opt.studies.sweep.spec import SweepSpec
+from lct_opt.studies.sweep.spec import SweepSpec, _display_path
+from lct_opt.tuning.gainfile import package_version
 
 # ------------------------------------------------------------------------------ driver
 
@@ -177,8 +197,8 @@ def run_sweep(
             if own:
                 ex.close()
     cells = [_cell_result(p, results[p.key]) for p in planned]
-    doc, gain_sets, prov = _document(spec, model, planned, cells)
-    atomic_write_json(out / "results.json", doc)
+    doc = results_document(spec, model, planned, cells)
+    doc.write(out / "results.json")
     stats = SweepStats(
         cells_total=n_total,
         cells_cached=n_cached,
@@ -193,7 +213,7 @@ def run_sweep(
         cpu_s=cpu_s,
     )
     atomic_write_json(out / "run.json", {"stats": asdict(stats), "pid": os.getpid()})
-    return SweepResult(spec, tuple(cells), gain_sets, prov, stats, out, doc)
+    return SweepResult(spec, tuple(cells), doc, stats, out)
 
 
 def _warm_up(tasks: Sequence[BatchTask], base: Scenario) -> None:
@@ -205,3 +225,111 @@ def _warm_up(tasks: Sequence[BatchTask], base: Scenario) -> None:
         if st.key not in done:
             Simulator(st, base.dt, base.n_steps, SIM_OPTIONS)
             done.add(st.key)
+
+
+# ---------------------------------------------------------------- results document
+
+
+def _gain_set_record(p: _Planned, model: ModelData, used_by: list[str]) -> GainSetRecord:
+    r = p.resolved
+    return GainSetRecord(
+        source=r.source,
+        file=r.file,
+        file_sha256=r.file_sha256,
+        scenario=r.scenario,
+        params={k: GainParam(v, UNITS.get(k, "")) for k, v in r.gains.as_dict().items()},
+        K_p_model=model.K_p,
+        hinf=None
+        if r.hinf is None
+        else HinfRecord(r.hinf_hash, int(r.hinf.A.shape[0]), r.hinf_source),
+        used_by=tuple(used_by),
+    )
+
+
+def _gain_sets(
+    model: ModelData, planned: list[_Planned], cells: list[CellResult]
+) -> dict[str, GainSetRecord]:
+    first: dict[str, _Planned] = {}
+    used: dict[str, list[str]] = {}
+    for p, c in zip(planned, cells, strict=True):
+        first.setdefault(c.gain_set, p)
+        tags = used.setdefault(c.gain_set, [])
+        tag = f"{c.cell.label} ({c.cell.kind})"
+        if tag not in tags:
+            tags.append(tag)
+    return {h: _gain_set_record(first[h], model, used[h]) for h in first}
+
+
+def _provenance(spec: SweepSpec, model: ModelData) -> Provenance:
+    b = spec.base
+    return Provenance(
+        model_hash=model.hash,
+        model_file=_display_path(model.path),
+        calibration_file=_display_path(model.calibration_path),
+        spec_hash=spec.hash,
+        spec_file=_display_path(spec.path),
+        package_version=package_version(),
+        numerics_hash=source_hash(),
+        numerics_files=tuple(_display_path(q) for q in NUMERICS_SOURCES),
+        libraries=library_versions(),
+        cache_schema=CACHE_SCHEMA,
+        base_scenario=BaseScenarioRecord(
+            b.name, b.hash, b.dt, b.horizon, tuple(b.window), b.step_deg, b.seed, b.gust_scaling
+        ),
+        seeds=tuple(spec.seeds),
+        seeding="run seed s of every cell uses SeedSequence([gust_seed, s])",
+        sim_options=SIM_OPTIONS,
+        requirement_arcsec=REQUIREMENT_ARCSEC,
+    )
+
+
+def _param_sweeps(
+    spec: SweepSpec, model: ModelData, planned: list[_Planned]
+) -> tuple[ParamSweepRecord, ...]:
+    out = []
+    for i, ps in enumerate(spec.param_sweeps):
+        base_cell = next(p for p in planned if p.cell.kind == "param" and p.cell.sweep == i)
+        axes = []
+        for a in ps.axes:
+            bv = getattr(base_cell.resolved.gains, a.name)
+            if bv is None:  # K_p from the model file
+                bv = model.K_p
+            axes.append(ParamAxisRecord(a.name, a.unit, tuple(a.values), bv))
+        e = ps.entry
+        out.append(
+            ParamSweepRecord(
+                e.label,
+                e.controller,
+                e.gains.describe(),
+                ps.mean_speed,
+                ps.gust_amplitude,
+                tuple(ps.seeds),
+                tuple(axes),
+                base_cell.resolved.content_hash,
+            )
+        )
+    return tuple(out)
+
+
+def results_document(
+    spec: SweepSpec, model: ModelData, planned: list[_Planned], cells: list[CellResult]
+) -> SweepDocument:
+    """The results document of a finished sweep (``planned`` and ``cells`` in step)."""
+    return SweepDocument(
+        name=spec.name,
+        spec=SpecRecord(_display_path(spec.path), spec.hash, spec.text),
+        axes=GridAxes(
+            tuple(spec.mean_speeds),
+            tuple(spec.gust_amplitudes),
+            tuple(spec.seeds),
+            {"mean_speed": "m/s", "gust_amplitude": "m/s", "rms": "arcsec"},
+        ),
+        controllers=tuple(
+            ControllerRecord(e.label, e.controller, e.gains.describe(), e.retune)
+            for e in spec.controllers
+        ),
+        param_sweeps=_param_sweeps(spec, model, planned),
+        gain_sets=_gain_sets(model, planned, cells),
+        provenance=_provenance(spec, model),
+        cells=tuple(c.record() for c in cells),
+    )
