@@ -1,15 +1,17 @@
 #!/usr/bin/env bash
-# Regenerate everything under results/ (and the calibration overlay) from the shipped
-# inputs, in dependency order. About 7 minutes on a free 2-core machine.
+# Regenerate everything under results/ (and the shipped calibration and default H-inf
+# controller) from the shipped inputs, in dependency order. About 8 minutes on a free 2-core
+# machine. Every output goes where --out says; run-dependent facts go to run.json files.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 lct-opt model --json > results/model.json
-lct-opt synth --method riccati --plot-weights results/hinf_weights.png --json > results/synth_riccati_summary.json
-lct-opt synth --method lmi --json > results/synth_lmi_summary.json || true  # LMI controller: see README
-[ "${SKIP_CALIBRATE:-0}" = 1 ] || lct-opt calibrate --tune
-lct-opt tune --all
-lct-opt tune --all --spec tuning/dob_cpc_p.toml --out results/gains_p
-lct-opt tune --robust
+lct-opt synth --method riccati --out lct_opt/data/controllers/hinf_riccati.json --json > /dev/null
+lct-opt synth --method riccati --out results/hinf_riccati.json --plot-weights results/hinf_weights.png --json > results/synth_riccati_summary.json
+lct-opt synth --method lmi --out results/hinf_lmi.json --json > results/synth_lmi_summary.json || true  # see the LMI notes in the README
+[ "${SKIP_CALIBRATE:-0}" = 1 ] || lct-opt calibrate --tune --out lct_opt/data/calibration.toml
+lct-opt tune --all --out results/gains
+lct-opt tune --all --spec dob_cpc_p --out results/gains_p
+lct-opt tune --robust --out results/gains
 lct-opt compare --seeds 8 --out results/compare
 lct-opt compare --seeds 8 --tuned results/gains results/gains_p --out results/compare_tuned
 lct-opt sweep sweeps/default.toml --out results/sweeps/default

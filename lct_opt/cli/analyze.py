@@ -242,7 +242,13 @@ def register(subparsers) -> None:
     p = asub.add_parser("freq", help="S, T, T_d -> e, margins and DOB bandwidth")
     _common(p)
     p.add_argument("--gains", default=None, help="gain set: TOML or JSON")
-    p.add_argument("--controller", action="append", choices=CONTROLLER_NAMES, default=None)
+    p.add_argument(
+        "--controller",
+        action="append",
+        choices=CONTROLLER_NAMES,
+        default=None,
+        help="controller (repeatable; default: all four, or the JSON gain set's)",
+    )
     p.add_argument("--dt", type=float, default=1e-3, help="loop step, s")
     p.add_argument("--out", default=None, help="write the Bode figure and margins table here")
     p.set_defaults(func=cmd_analyze_freq)

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 
+from lct_opt.io.resources import display_path
 from lct_opt.model.paper import F1_HZ as PAPER_F1_HZ
 from lct_opt.model.paper import F2_HZ as PAPER_F2_HZ
 from lct_opt.model.paper import ZETA2 as PAPER_ZETA2
@@ -71,9 +72,9 @@ def model_report(model: ModelData) -> dict:
     return {
         "davenport_fit_db_1e-3_to_50Hz": fit,
         "wind_L_u_m": model.wind.L_u,
-        "model_file": str(model.path),
+        "model_file": display_path(model.path),
         "model_hash": model.hash,
-        "calibration": None if model.calibration_path is None else str(model.calibration_path),
+        "calibration": display_path(model.calibration_path),
         "modes_hz": [r["freq_hz"] for r in rows],
         "damping": [r["damping"] for r in rows],
         "modes": rows,

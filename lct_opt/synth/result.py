@@ -134,7 +134,6 @@ class HinfResult:
             "crossover_rad_s": _num(self.crossover),
             "closed_loop_poles": [[float(p.real), float(p.imag)] for p in self.closed_loop_poles],
             "method": self.method,
-            "solve_time_s": self.solve_time_s,
             "conditioning": {k: _num(v) for k, v in self.conditioning.items()},
             "weights": None if self.weights is None else self.weights.as_dict(),
             "options": _jsonable(self.options),

@@ -215,7 +215,7 @@ class HinfWeights:
             "W1": self.W1.as_dict(),
             "W2": self.W2.as_dict(),
             "W3": self.W3.as_dict(),
-            "path": None if self.path is None else str(self.path),
+            "path": resources.display_path(self.path),
         }
 
     @classmethod
