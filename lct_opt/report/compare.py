@@ -129,7 +129,7 @@ def error_trace_figures(
             peak = 0.0
             for ctrl in CONTROLLER_NAMES:
                 g = gains_for(gains, sc.name, ctrl)
-                res = simulate(setup_controller(ctrl, g, hinf), sc, model, [seed])
+                res = simulate(setup_controller(ctrl, g, hinf, model=model), sc, model, [seed])
                 sc0 = res.scores[0]
                 m = res.t >= 8.0
                 lab = f"{LABELS[ctrl]} ({'diverged' if sc0.diverged else f'{sc0.rms_arcsec:.2f}'})"
@@ -172,7 +172,7 @@ def step_response_figure(
                 else [(no_csp, "--", " without CSP"), (gains, "-", " with CSP")]
             )
             for g, ls, tag in variants:
-                res = simulate(setup_controller(ctrl, g, hinf), sc, model, [seed])
+                res = simulate(setup_controller(ctrl, g, hinf, model=model), sc, model, [seed])
                 lab = LABELS[ctrl] + tag + (" (diverged)" if res.scores[0].diverged else "")
                 axes[0, col].plot(
                     res.t, res.theta_A_deg[0], ls, lw=0.9, color=COLORS[ctrl], label=lab

@@ -44,7 +44,7 @@ def hinf_context(model: ModelData, hinf=None) -> str:
 
     from lct_opt.loop.setup import load_hinf
 
-    K = load_hinf(hinf)
+    K = load_hinf(hinf, model)
 
     def gain(w: float) -> float:
         n = K.A.shape[0]

@@ -164,7 +164,7 @@ def run_comparison(
         for ctrl in controllers:
             g = gains_for(gains, sc.name, ctrl)
             key = (sc.name, ctrl)
-            setups[key] = setup_controller(ctrl, g, hinf, sampling)
+            setups[key] = setup_controller(ctrl, g, hinf, sampling, model=model)
             res = simulate(setups[key], sc, model, seeds, options=opts)
             cells[key] = CellResult(
                 sc.name, ctrl, [s.rms_arcsec for s in res.scores], [s.diverged for s in res.scores]

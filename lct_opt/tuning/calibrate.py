@@ -103,7 +103,7 @@ def _rms(
     out = {}
     for name in PAPER_TARGETS:
         g = gains.get(name, GainSet()) if isinstance(gains, dict) else gains
-        setup = setup_controller(controller, g, hinf)
+        setup = setup_controller(controller, g, hinf, model=m)
         res = simulate(setup, load_scenario(name), m, seeds, options=SimOptions(keep_traces=False))
         if any(s.diverged for s in res.scores):
             raise RuntimeError(f"{controller} diverged on {name} during calibration")

@@ -82,7 +82,9 @@ class TuningObjective:
         self.base = base
         self.seeds = tuple(spec.train_seeds if seeds is None else seeds)
         sampling = spec.sampling.sampling(scenarios[0].dt)
-        self.setup: ControllerSetup = setup_controller(spec.controller, base, hinf, sampling)
+        self.setup: ControllerSetup = setup_controller(
+            spec.controller, base, hinf, sampling, model=model
+        )
         opts = SimOptions(keep_traces=False)
         self.sims = [Simulator(self.setup.structure, sc.dt, sc.n_steps, opts) for sc in scenarios]
         self.winds = [wind_torque_batch(sc, model, list(self.seeds)) for sc in scenarios]
