@@ -43,10 +43,12 @@ class SampledWind:
     torque : str
         One of :data:`TORQUE_MODELS`.
     Ad, Qd, P : ndarray, (n_f, n_f)
-        Gust filter transition (1), process-noise and stationary covariances (1/s); empty
-        (0, 0) without a gust.
+        Wind-load filter transition (1), process-noise and stationary covariances (1/s):
+        the Davenport gust filter, then the aerodynamic admittance; empty (0, 0) without a
+        gust.
     C : ndarray, (1, n_f)
-        Gust filter output, m/s per unit state (unscaled).
+        The effective gust (admittance-filtered), m/s per unit state (unscaled): the speed
+        the torque law sees.
     dt : float
         Step, s.
     """
@@ -114,6 +116,7 @@ def _sampled_wind_cached(
     n_steps: int,
     dt: float,
     torque: str,
+    wind_params: WindParams,
 ) -> SampledWind:
     from lct_opt.model import wind
 
@@ -127,7 +130,7 @@ def _sampled_wind_cached(
             "the Davenport spectrum needs a mean speed > 0 m/s for a gust",
             "set mean_speed > 0 or gust_amplitude = 0",
         )
-    filt = wind.davenport_filter(mean_speed, L_u, kappa)
+    filt = wind.gust_filter(mean_speed, wind_params)
     disc = wind.discretize_filter(filt, dt)
     est = wind.expected_gust_amplitude(mean_speed, L_u, kappa, n_steps, dt)
     scale = amplitude / est.mean
@@ -139,7 +142,7 @@ def _sampled_wind_cached(
         np.array(disc.Ad),
         np.array(disc.Qd),
         np.array(disc.P),
-        np.array(disc.C),
+        np.array(disc.C_e),
         dt,
     )
 
@@ -183,4 +186,5 @@ def sampled_wind(scenario: Scenario, wind: WindParams, torque: str = "linear") -
         int(scenario.n_steps),
         float(scenario.dt),
         torque,
+        wind,
     )

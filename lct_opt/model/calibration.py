@@ -19,9 +19,9 @@ from lct_opt.io.toml import Fields, load_toml
 CALIBRATION_SCHEMA = 1
 """Version of the calibration file."""
 
-_BOUNDS = {"k_T": (1e-3, 1e6), "L_u": (1.0, 1e5)}
+_BOUNDS = {"k_T": (1e-3, 1e6), "L_u": (1.0, 1e5), "admittance_area": (1.0, 1e4)}
 """Plausible ranges: k_T in N m s^2/m^2 (a 10 m dish has about 30), L_u in m (Davenport's
-1200 m, fitted over 100-5000 m)."""
+1200 m, fitted over 100-5000 m), the admittance area in m^2 (the dish has 85)."""
 
 
 @dataclass(frozen=True)
@@ -34,6 +34,8 @@ class CalibrationFile:
         Wind-to-torque factor in T_d = k_T v|v|, N m s^2/m^2.
     L_u : float
         Davenport length scale, m.
+    admittance_area : float or None
+        Area of the aerodynamic admittance, m^2 (None: the model file's area).
     provenance : Mapping
         Method, controller, seeds, targets and achieved RMS, residuals, the base model's hash
         and the gains used: free-form, kept for the reader.
@@ -43,12 +45,15 @@ class CalibrationFile:
 
     k_T: float
     L_u: float
+    admittance_area: float | None = None
     provenance: Mapping[str, Any] = field(default_factory=dict)
     path: Path | None = None
 
     def __post_init__(self) -> None:
-        for name in ("k_T", "L_u"):
+        for name in ("k_T", "L_u", "admittance_area"):
             v = getattr(self, name)
+            if v is None and name == "admittance_area":
+                continue
             lo, hi = _BOUNDS[name]
             if not (isinstance(v, float | int) and math.isfinite(v) and lo <= v <= hi):
                 raise ValueError(f"{name} = {v!r} is outside the plausible range [{lo}, {hi}]")
@@ -72,8 +77,10 @@ class CalibrationFile:
             )
         meta.reject_unknown()
         tab = root.table("calibrated")
-        vals = {}
-        for name, unit in (("k_T", "N m s^2/m^2"), ("L_u", "m")):
+        vals: dict[str, float | None] = {"admittance_area": None}
+        for name, unit in (("k_T", "N m s^2/m^2"), ("L_u", "m"), ("admittance_area", "m^2")):
+            if name == "admittance_area" and name not in tab.data:
+                continue
             v = tab.number(name, positive=True, unit=unit)
             lo, hi = _BOUNDS[name]
             if not lo <= v <= hi:
@@ -89,7 +96,9 @@ class CalibrationFile:
             raise root.error("provenance", "expected a table", "make it a [provenance] table")
         root.table("provenance", required=False)
         root.reject_unknown()
-        return cls(vals["k_T"], vals["L_u"], dict(prov), p)
+        k_T, L_u = vals["k_T"], vals["L_u"]
+        assert k_T is not None and L_u is not None
+        return cls(k_T, L_u, vals["admittance_area"], dict(prov), p)
 
     def to_toml(self) -> str:
         """The file's text."""
@@ -104,6 +113,11 @@ class CalibrationFile:
             "[calibrated]",
             f"k_T = {self.k_T!r}   # N m s^2/m^2",
             f"L_u = {self.L_u!r}   # m",
+            *(
+                []
+                if self.admittance_area is None
+                else [f"admittance_area = {self.admittance_area!r}   # m^2"]
+            ),
             "",
             "[provenance]",
         ]

@@ -124,6 +124,14 @@ class WindParams:
         Azimuth moment coefficient, 1.
     k_T_override : float or None
         Calibrated wind-to-torque factor, N m s^2/m^2; replaces the physical one when set.
+    admittance : str
+        Aerodynamic admittance applied to the gust before the quasi-steady law: ``none``,
+        ``davenport`` (the square-plate form of :mod:`lct_opt.model.wind.admittance`) or
+        ``rational`` (``admittance_poles_hz`` / ``admittance_zeros_hz``).
+    admittance_poles_hz, admittance_zeros_hz : tuple of float
+        Corner frequencies of a ``rational`` admittance, Hz (one zero fewer than poles).
+    admittance_area_override : float or None
+        Calibrated area of the admittance, m^2; ``area`` when None.
     """
 
     kappa: float
@@ -133,6 +141,10 @@ class WindParams:
     arm: float
     C_M: float
     k_T_override: float | None = None
+    admittance: str = "none"
+    admittance_poles_hz: tuple[float, ...] = ()
+    admittance_zeros_hz: tuple[float, ...] = ()
+    admittance_area_override: float | None = None
 
     @property
     def k_T_physical(self) -> float:
@@ -143,6 +155,11 @@ class WindParams:
     def k_T(self) -> float:
         """Factor in T_d = k_T v|v|, N m s^2/m^2 (the calibrated one when present)."""
         return self.k_T_physical if self.k_T_override is None else self.k_T_override
+
+    @property
+    def admittance_area(self) -> float:
+        """Area of the aerodynamic admittance, m^2 (the calibrated one when present)."""
+        return self.area if self.admittance_area_override is None else self.admittance_area_override
 
 
 @dataclass(frozen=True)
@@ -190,7 +207,12 @@ class ModelData:
         """SHA-256 of the calibrated constants applied (None without a calibration)."""
         if self.uncalibrated_wind is None:
             return None
-        blob = json.dumps({"k_T": self.wind.k_T_override, "L_u": self.wind.L_u}, sort_keys=True)
+        vals = {
+            "k_T": self.wind.k_T_override,
+            "L_u": self.wind.L_u,
+            "admittance_area": self.wind.admittance_area_override,
+        }
+        blob = json.dumps(vals, sort_keys=True)
         return hashlib.sha256(blob.encode()).hexdigest()
 
     def replace(self, **changes: Any) -> ModelData:
@@ -213,6 +235,48 @@ def _read_group(tab: Fields, names: list[str], sources: dict[str, str]) -> dict[
             raise entry.error("source", "empty", "say where the value comes from")
         sources[name] = src
         entry.reject_unknown()
+    tab.reject_unknown()
+    return out
+
+
+def _read_admittance(wind: Fields, sources: dict[str, str]) -> dict[str, Any]:
+    """The optional ``[wind.admittance]`` table: kind, source, and a rational filter's corners."""
+    from lct_opt.model.wind.admittance import ADMITTANCE_KINDS
+
+    if "admittance" not in wind.data:
+        wind._used.add("admittance")
+        return {}
+    tab = wind.table("admittance")
+    kind = tab.string("kind", choices=ADMITTANCE_KINDS)
+    src = tab.string("source")
+    if not src.strip():
+        raise tab.error("source", "empty", "say where the admittance comes from")
+    sources["admittance"] = src
+    out: dict[str, Any] = {"admittance": kind}
+    if kind == "rational":
+        for key in ("poles_hz", "zeros_hz"):
+            raw = tab.data.get(key)
+            tab._used.add(key)
+            ok = isinstance(raw, list) and all(
+                isinstance(v, int | float)
+                and not isinstance(v, bool)
+                and math.isfinite(v)
+                and v > 0
+                for v in raw
+            )
+            if not ok:
+                raise tab.error(
+                    key,
+                    f"expected a list of corner frequencies > 0 Hz, got {raw!r}",
+                    f"write e.g. {key} = [1.0, 5.0]",
+                )
+            out[f"admittance_{key}"] = tuple(float(v) for v in raw)
+        if len(out["admittance_zeros_hz"]) != len(out["admittance_poles_hz"]) - 1:
+            raise tab.error(
+                "zeros_hz",
+                "needs exactly one zero fewer than poles",
+                "add or remove a corner frequency",
+            )
     tab.reject_unknown()
     return out
 
@@ -248,8 +312,10 @@ def load_model(
     plant_names = [f.name for f in fields(PlantParams)]
     plant = PlantParams(**_read_group(root.table("plant"), plant_names, sources))
     ctrl = _read_group(root.table("controller"), ["K_p"], sources)
-    wind_names = [f.name for f in fields(WindParams) if f.name != "k_T_override"]
-    wind = WindParams(**_read_group(root.table("wind"), wind_names, sources))
+    wind_tab = root.table("wind")
+    admittance = _read_admittance(wind_tab, sources)
+    wind_names = [f.name for f in fields(WindParams) if f.init and f.default is dataclasses.MISSING]
+    wind = WindParams(**_read_group(wind_tab, wind_names, sources), **admittance)
     root.reject_unknown()
     model = ModelData(plant=plant, K_p=ctrl["K_p"], wind=wind, sources=sources, path=p)
 
@@ -277,7 +343,12 @@ def apply_calibration(model: ModelData, path: str | Path) -> ModelData:
 
     p = Path(path)
     cal = CalibrationFile.load(p)
-    wind = dataclasses.replace(model.wind, k_T_override=cal.k_T, L_u=cal.L_u)
+    wind = dataclasses.replace(
+        model.wind,
+        k_T_override=cal.k_T,
+        L_u=cal.L_u,
+        admittance_area_override=cal.admittance_area,
+    )
     sources = dict(model.sources)
     sources["k_T"] = f"calibrated: {p.name}"
     sources["L_u"] = f"calibrated: {p.name}"

@@ -25,6 +25,44 @@ def _classify(freq_hz: float, damping: float, pole: complex) -> str:
     return "drive-train mode (motor inertia on reducer stiffness against the antenna)"
 
 
+def _wind_summary(model: ModelData) -> dict:
+    """The wind constants in force, and the admittance with its fit error in dB."""
+    import numpy as np
+
+    from lct_opt.model.wind.admittance import admittance_filter, davenport_admittance
+
+    w = model.wind
+    out = {
+        "L_u_m": w.L_u,
+        "kappa": w.kappa,
+        "k_T": w.k_T,
+        "k_T_physical": w.k_T_physical,
+        "admittance": w.admittance,
+        "area_m2": w.admittance_area,
+    }
+    if w.admittance == "davenport":
+        f = np.geomspace(1e-3, 50.0, 2001)
+        err = {}
+        for v in (10.0, 15.0, 20.0):
+            adm = admittance_filter("davenport", v, w.admittance_area)
+            assert adm is not None
+            e = 10 * np.log10(
+                np.abs(adm.transfer(f)) ** 2 / davenport_admittance(f, v, w.admittance_area)
+            )
+            err[f"{v:g}"] = {
+                "max_db": float(np.max(np.abs(e))),
+                "rms_db": float(np.sqrt(np.mean(e**2))),
+            }
+        out["admittance_fit_db_1e-3_to_50Hz"] = err
+        out["chi2_at_13Hz_15mps"] = float(
+            davenport_admittance(np.array([13.0]), 15.0, w.admittance_area)[0]
+        )
+    if w.admittance == "rational":
+        out["poles_hz"] = list(w.admittance_poles_hz)
+        out["zeros_hz"] = list(w.admittance_zeros_hz)
+    return out
+
+
 def model_report(model: ModelData) -> dict:
     """Modes, slew limit and DC relations of a model, with the paper's figures beside them.
 
@@ -71,7 +109,7 @@ def model_report(model: ModelData) -> dict:
         fit[f"{v:g}"] = {"max_db": float(err.max_db), "rms_db": float(err.rms_db)}
     return {
         "davenport_fit_db_1e-3_to_50Hz": fit,
-        "wind_L_u_m": model.wind.L_u,
+        "wind": _wind_summary(model),
         "model_file": display_path(model.path),
         "model_hash": model.hash,
         "calibration": display_path(model.calibration_path),

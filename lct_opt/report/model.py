@@ -32,11 +32,20 @@ def format_model_report(rep: dict) -> str:
         f"  k_T = {dc['k_T_Nm_s2_per_m2']:.4g} N m s^2/m^2 "
         f"(physical {dc['k_T_physical_Nm_s2_per_m2']:.4g})",
     ]
+    w = rep["wind"]
     for v, e in rep["davenport_fit_db_1e-3_to_50Hz"].items():
         lines.append(
-            f"  Davenport filter fit at {v:>2} m/s (L_u {rep['wind_L_u_m']:.0f} m): max "
+            f"  Davenport filter fit at {v:>2} m/s (L_u {w['L_u_m']:.0f} m): max "
             f"{e['max_db']:.3f} dB, RMS {e['rms_db']:.3f} dB over 1e-3 to 50 Hz"
         )
+    lines.append(f"  aerodynamic admittance: {w['admittance']} (area {w['area_m2']:.2f} m^2)")
+    for v, e in w.get("admittance_fit_db_1e-3_to_50Hz", {}).items():
+        lines.append(
+            f"  admittance fit at {v:>2} m/s: max {e['max_db']:.3f} dB, RMS {e['rms_db']:.3f} dB "
+            "over 1e-3 to 50 Hz"
+        )
+    if "chi2_at_13Hz_15mps" in w:
+        lines.append(f"  admittance chi^2 at 13 Hz, 15 m/s: {w['chi2_at_13Hz_15mps']:.3g}")
     for v, T in dc["mean_wind_torque_Nm"].items():
         lines.append(
             f"  mean wind {v:>2} m/s: T = {T:9.1f} N m, P offset "

@@ -72,7 +72,7 @@ class CalibrationResult:
         return CalibrationFile(
             self.k_T,
             self.L_u,
-            {
+            provenance={
                 "method": f"k_T and L_u fitted so that {self.controller} reproduces the paper's "
                 "mathematical-model RMS (seed §4.2 B)",
                 "controller": self.controller,

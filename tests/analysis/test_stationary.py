@@ -123,12 +123,19 @@ def test_scale_is_the_wind_modules_expected_scale(model):
 
 
 def test_gust_variance_equals_the_filter_variance(model):
-    # C P C^T of lct_opt.model.wind is the unscaled gust variance; the stationary analysis must
-    # report s sqrt(C P C^T).
+    # C_e P C_e^T of the wind-load filter is the unscaled variance of the effective gust (the
+    # admittance-filtered speed the torque law sees); the analysis must report s sqrt of it.
     sc = load_scenario("v20-a2")
     w = sampled_wind(sc, model.wind)
-    filt = wind.davenport_filter(sc.mean_speed, model.wind.L_u, model.wind.kappa)
-    assert w.gust_std == pytest.approx(w.scale * math.sqrt(filt.variance), rel=1e-12)
+    filt = wind.gust_filter(sc.mean_speed, model.wind)
+    var = float((filt.C_e @ filt.stationary_covariance() @ filt.C_e.T)[0, 0])
+    assert w.gust_std == pytest.approx(w.scale * math.sqrt(var), rel=1e-12)
+    # Without an admittance it is the Davenport filter's own variance.
+    bare = dataclasses.replace(model.wind, admittance="none")
+    dav = wind.davenport_filter(sc.mean_speed, model.wind.L_u, model.wind.kappa)
+    w0 = sampled_wind(sc, bare)
+    assert w0.gust_std == pytest.approx(w0.scale * math.sqrt(dav.variance), rel=1e-12)
+    assert w.gust_std < 0.99 * w0.gust_std
 
 
 def test_zero_gust_is_pure_bias_and_matches_a_constant_torque_run(model):

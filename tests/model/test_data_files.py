@@ -87,4 +87,4 @@ def test_bad_gain_file(tmp_path):
 def test_model_sources_all_present():
     m = load_model(calibration=False)
     for name, src in m.sources.items():
-        assert src.startswith(("seed", "reconstructed")), name
+        assert src.startswith(("seed", "reconstructed", "literature")), name

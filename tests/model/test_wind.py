@@ -21,6 +21,7 @@ from lct_opt.model.scenario import list_scenarios, load_scenario
 
 SCENARIOS = list_scenarios()
 WIND = load_model().wind
+BARE = dataclasses.replace(WIND, admittance="none")  # the whole gust acts (first build)
 KAPPA = 0.005  # spec/model.md, "Wind": kappa = 0.005
 L_U = 1200.0  # spec/model.md, "Wind": L_u = 1200 m
 
@@ -192,6 +193,8 @@ def test_exact_discretisation_against_analytic_identities(vbar, L_u, dt):
 def test_eq35_amplitude_is_exact_for_every_scenario(name):
     # seed Eq. 35: (max dv - min dv) / 2 over the horizon equals the scenario amplitude.
     scn = load_scenario(name)
+    # It measures the free-stream wind; the torque comes from the admittance-filtered speed.
+    scn = load_scenario(name)
     real = wind.realize(scn, WIND, run_seed=0)
     amp = 0.5 * (real.dv.max() - real.dv.min())
     assert abs(amp - scn.gust_amplitude) <= 1e-12 * scn.gust_amplitude
@@ -199,18 +202,33 @@ def test_eq35_amplitude_is_exact_for_every_scenario(name):
     assert real.t.shape == real.dv.shape == real.v.shape == real.T_d.shape == (scn.n_steps,)
     np.testing.assert_array_equal(real.t, np.arange(scn.n_steps) * scn.dt)
     np.testing.assert_array_equal(real.v, scn.mean_speed + real.dv)
-    np.testing.assert_array_equal(real.T_d, WIND.k_T * real.v * np.abs(real.v))
+    np.testing.assert_array_equal(real.T_d, WIND.k_T * real.v_e * np.abs(real.v_e))
     assert real.k_T == WIND.k_T
+    # The admittance takes energy out of the gust: the effective speed varies less.
+    assert np.std(real.v_e) < np.std(real.v)
 
 
 def test_realize_uses_the_documented_seed_and_filter():
     scn = load_scenario("v15-a6")
     real = wind.realize(scn, WIND, run_seed=4)
     rng = np.random.default_rng(np.random.SeedSequence([scn.seed, 4]))
+    filt = wind.gust_filter(scn.mean_speed, WIND)
+    raw, raw_e = wind.wind_batch(filt, scn.n_steps, scn.dt, [rng])
+    np.testing.assert_array_equal(real.dv, real.scale * raw[:, 0])
+    np.testing.assert_array_equal(real.v_e, scn.mean_speed + real.scale * raw_e[:, 0])
+    assert real.scale == scn.gust_amplitude / (0.5 * (raw.max() - raw.min()))
+
+
+def test_without_admittance_the_gust_is_the_davenport_filters_to_the_bit():
+    # admittance = "none" is the first build's wind: the Davenport filter alone, v_e = v.
+    scn = load_scenario("v15-a6")
+    real = wind.realize(scn, BARE, run_seed=4)
+    rng = np.random.default_rng(np.random.SeedSequence([scn.seed, 4]))
     filt = wind.davenport_filter(scn.mean_speed, WIND.L_u, WIND.kappa)
     raw = wind.gust_realization(filt, scn.n_steps, scn.dt, rng)
     np.testing.assert_array_equal(real.dv, real.scale * raw)
-    assert real.scale == scn.gust_amplitude / (0.5 * (raw.max() - raw.min()))
+    np.testing.assert_array_equal(real.v_e, real.v)
+    np.testing.assert_array_equal(real.T_d, BARE.k_T * real.v * np.abs(real.v))
 
 
 def test_zero_amplitude_gives_zero_gust():
@@ -225,7 +243,7 @@ def test_k_T_override_and_torque_sign():
     scn = load_scenario("v10-a2")
     a = wind.realize(scn, WIND, run_seed=2)
     b = wind.realize(scn, WIND, run_seed=2, k_T=30.0)
-    np.testing.assert_array_equal(b.T_d, 30.0 * a.v * np.abs(a.v))
+    np.testing.assert_array_equal(b.T_d, 30.0 * a.v_e * np.abs(a.v_e))
     # T_d = k_T v |v| (spec/model.md): a reversed wind gives a reversed torque.
     np.testing.assert_array_equal(wind.wind_torque([-3.0, 0.0, 2.0], 2.0), [-18.0, 0.0, 8.0])
 

@@ -3,11 +3,20 @@
 A package face: each module owns one part; this lists the public names.
 """
 
+from lct_opt.model.wind.admittance import (
+    ADMITTANCE_FIT,
+    ADMITTANCE_KINDS,
+    AdmittanceFilter,
+    admittance_filter,
+    davenport_admittance,
+)
 from lct_opt.model.wind.filter import (
     DavenportFilter,
     DiscreteGustFilter,
+    GustFilter,
     davenport_filter,
     discretize_filter,
+    gust_filter,
 )
 from lct_opt.model.wind.realization import (
     EXPECTED_AMPLITUDE_SAMPLES,
@@ -21,6 +30,7 @@ from lct_opt.model.wind.realization import (
     realize,
     realize_batch,
     run_rng,
+    wind_batch,
 )
 from lct_opt.model.wind.record import (
     SPEED_COLUMNS,
@@ -46,6 +56,14 @@ from lct_opt.model.wind.spectrum import (
 from lct_opt.model.wind.torque import wind_torque
 
 __all__ = [
+    "ADMITTANCE_FIT",
+    "ADMITTANCE_KINDS",
+    "AdmittanceFilter",
+    "GustFilter",
+    "admittance_filter",
+    "davenport_admittance",
+    "gust_filter",
+    "wind_batch",
     "DAVENPORT_FIT",
     "EXPECTED_AMPLITUDE_SAMPLES",
     "EXPECTED_AMPLITUDE_SEED",

@@ -13,6 +13,9 @@ import numpy as np
 import scipy.linalg
 
 from lct_opt.io.errors import ConfigError
+from lct_opt.model.params import WindParams
+from lct_opt.model.wind.admittance import AdmittanceFilter, admittance_filter
+from lct_opt.model.wind.rational import cascade
 from lct_opt.model.wind.spectrum import (
     DAVENPORT_FIT,
     DavenportFit,
@@ -190,24 +193,100 @@ def davenport_filter(
     gain = fit.gain * math.sqrt(2.0 * kappa * mean_speed * L_u)
     poles = a * np.asarray(fit.poles)
     zeros = a * np.asarray(fit.zeros)
-    # Section 0: low-pass p/(s + p) with the largest pole; sections 1..n-1: lead-lags
-    # (1 + s/z)/(1 + s/p) pairing the ascending zeros with the remaining ascending poles.
-    lead_p, low_p = poles[:-1], poles[-1]
-    n = poles.size
-    A = np.zeros((n, n))
-    B = np.zeros((n, 1))
-    A[0, 0] = -low_p
-    B[0, 0] = low_p
-    c = np.zeros(n)
-    c[0] = 1.0  # output row of the chain so far
-    for i, (p, z) in enumerate(zip(lead_p, zeros, strict=True), start=1):
-        # x_i' = -p x_i + p y_{i-1};  y_i = (p/z) y_{i-1} + (1 - p/z) x_i
-        A[i, :] = p * c
-        A[i, i] = -p
-        d = p / z
-        c = d * c
-        c[i] = 1.0 - d
-    return DavenportFilter(mean_speed, L_u, kappa, A, B, gain * c[None, :])
+    A, B, C = cascade(gain, poles, zeros)
+    return DavenportFilter(mean_speed, L_u, kappa, A, B, C)
+
+
+# ------------------------------------------------------- the gust with its admittance
+
+
+@dataclass(frozen=True, eq=False)
+class GustFilter:
+    r"""The wind-load filter of one wind: the Davenport gust filter, then the admittance.
+
+    .. math::
+
+        x' = A x + B w, \qquad dv = C x, \qquad dv_e = C_e x
+
+    ``dv`` is the free-stream gust at the dish (m/s, the speed Eq. 35 measures) and ``dv_e``
+    the effective gust the dish feels (the admittance-filtered speed that the quasi-steady law
+    turns into torque). The states are the Davenport filter's, then the admittance's; ``A``
+    is lower triangular. Without an admittance ``C_e = C``.
+
+    Attributes
+    ----------
+    davenport : DavenportFilter
+    admittance : AdmittanceFilter or None
+    A, B, C, C_e : ndarray
+        (n, n), 1/s; (n, 1), 1/s; (1, n) and (1, n), m/s per unit state (m s^-1/2).
+    """
+
+    davenport: DavenportFilter
+    admittance: AdmittanceFilter | None
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    C_e: np.ndarray
+
+    def __post_init__(self) -> None:
+        for name in ("A", "B", "C", "C_e"):
+            object.__setattr__(self, name, _readonly(getattr(self, name)))
+
+    @property
+    def order(self) -> int:
+        return int(self.A.shape[0])
+
+    @property
+    def mean_speed(self) -> float:
+        return self.davenport.mean_speed
+
+    def transfer(self, f_hz: np.ndarray, effective: bool = True) -> np.ndarray:
+        """``C_e (j 2 pi f I - A)^-1 B`` (or with ``C``), m s^-1/2."""
+        w = 2.0 * np.pi * np.atleast_1d(np.asarray(f_hz, dtype=float))
+        n = self.order
+        M = 1j * w[:, None, None] * np.eye(n) - self.A
+        X = np.linalg.solve(M, np.broadcast_to(self.B, (w.size, n, 1)))
+        return ((self.C_e if effective else self.C) @ X)[:, 0, 0]
+
+    def psd(self, f_hz: np.ndarray, effective: bool = True) -> np.ndarray:
+        """One-sided PSD of the effective (or free-stream) gust, (m/s)^2/Hz."""
+        return 2.0 * np.abs(self.transfer(f_hz, effective)) ** 2
+
+    def stationary_covariance(self) -> np.ndarray:
+        """State covariance P solving ``A P + P A^T + B B^T = 0``, (n, n), 1/s."""
+        P = scipy.linalg.solve_continuous_lyapunov(self.A, -self.B @ self.B.T)
+        return 0.5 * (P + P.T)
+
+
+def gust_filter(mean_speed: float, wind: WindParams) -> GustFilter:
+    """The wind-load filter of a mean speed and a model's wind constants.
+
+    Parameters
+    ----------
+    mean_speed : float
+        vbar, m/s, > 0.
+    wind : WindParams
+        ``L_u``, ``kappa`` and the admittance (kind, area, corners).
+    """
+    dav = davenport_filter(mean_speed, wind.L_u, wind.kappa)
+    adm = admittance_filter(
+        wind.admittance,
+        mean_speed,
+        wind.admittance_area,
+        wind.admittance_poles_hz,
+        wind.admittance_zeros_hz,
+    )
+    if adm is None:
+        return GustFilter(dav, None, dav.A, dav.B, dav.C, dav.C)
+    n, m = dav.order, adm.order
+    A = np.zeros((n + m, n + m))
+    A[:n, :n] = dav.A
+    A[n:, :n] = adm.B @ dav.C
+    A[n:, n:] = adm.A
+    B = np.vstack([dav.B, np.zeros((m, 1))])
+    C = np.hstack([dav.C, np.zeros((1, m))])
+    C_e = np.hstack([np.zeros((1, n)), adm.C])
+    return GustFilter(dav, adm, A, B, C, C_e)
 
 
 # ---------------------------------------------------------------- exact discretisation
@@ -238,7 +317,9 @@ class DiscreteGustFilter:
     P : ndarray, (n, n)
         Stationary state covariance, 1/s (unit of w^2).
     C : ndarray, (1, n)
-        Output matrix, m/s per unit of w (m s^-1/2).
+        Output matrix, m/s per unit of w (m s^-1/2): the free-stream gust.
+    C_e : ndarray, (1, n)
+        The effective gust (``C`` for a filter without an admittance).
     """
 
     dt: float
@@ -246,13 +327,14 @@ class DiscreteGustFilter:
     Qd: np.ndarray
     P: np.ndarray
     C: np.ndarray
+    C_e: np.ndarray
 
     def __post_init__(self) -> None:
-        for name in ("Ad", "Qd", "P", "C"):
+        for name in ("Ad", "Qd", "P", "C", "C_e"):
             object.__setattr__(self, name, _readonly(getattr(self, name)))
 
 
-def discretize_filter(filt: DavenportFilter, dt: float) -> DiscreteGustFilter:
+def discretize_filter(filt: DavenportFilter | GustFilter, dt: float) -> DiscreteGustFilter:
     """Exact discretisation of a gust filter (matrix exponential and Van Loan).
 
     Parameters
@@ -272,7 +354,7 @@ def discretize_filter(filt: DavenportFilter, dt: float) -> DiscreteGustFilter:
     return _discretize(filt, float(dt))
 
 
-def _discretize(filt: DavenportFilter, dt: float) -> DiscreteGustFilter:
+def _discretize(filt: DavenportFilter | GustFilter, dt: float) -> DiscreteGustFilter:
     A, B, n = filt.A, filt.B, filt.order
     Ad = np.tril(scipy.linalg.expm(A * dt))
     # Van Loan on a sub-step h = dt / 2^k with ||A|| h <= 1/2 (its -A block would overflow for
@@ -292,7 +374,8 @@ def _discretize(filt: DavenportFilter, dt: float) -> DiscreteGustFilter:
         Qd = Qd + Ad_h @ Qd @ Ad_h.T
         Qd = 0.5 * (Qd + Qd.T)
         Ad_h = Ad_h @ Ad_h
-    return DiscreteGustFilter(dt, Ad, Qd, filt.stationary_covariance(), filt.C)
+    C_e = filt.C_e if isinstance(filt, GustFilter) else filt.C
+    return DiscreteGustFilter(dt, Ad, Qd, filt.stationary_covariance(), filt.C, C_e)
 
 
 def _psd_factor(M: np.ndarray) -> np.ndarray:

@@ -19,9 +19,11 @@ from lct_opt.model.scenario import Scenario
 from lct_opt.model.wind.filter import (
     DavenportFilter,
     DiscreteGustFilter,
+    GustFilter,
     _psd_factor,
     davenport_filter,
     discretize_filter,
+    gust_filter,
 )
 from lct_opt.model.wind.spectrum import _readonly
 from lct_opt.model.wind.torque import wind_torque
@@ -54,9 +56,13 @@ def _lincomb(
 
 
 def _simulate(
-    disc: DiscreteGustFilter, n_steps: int, rngs: Sequence[np.random.Generator]
-) -> np.ndarray:
-    """Output samples ``C x_k``, (n_steps, len(rngs)); one generator per run.
+    disc: DiscreteGustFilter,
+    n_steps: int,
+    rngs: Sequence[np.random.Generator],
+    rows: Sequence[np.ndarray] | None = None,
+) -> list[np.ndarray]:
+    """Output samples ``c x_k`` for each output row c (default ``[C]``), each
+    (n_steps, len(rngs)); one generator per run.
 
     Each generator draws, in this order, ``standard_normal(n)`` for the initial state and
     ``standard_normal((n_steps - 1, n))`` for the process noise. Because ``A_d`` is lower
@@ -88,30 +94,36 @@ def _simulate(
             np.add(drive, coupled, out=drive)
         seq[:, 0] = _lincomb(Lp[i], z0)
         states.append(scipy.signal.lfilter([1.0], [1.0, -disc.Ad[i, i]], seq, axis=1))
-    return _lincomb(disc.C[0], states, seq, np.empty_like(seq)).T
+    outs = [disc.C[0]] if rows is None else [np.asarray(r).ravel() for r in rows]
+    return [_lincomb(c, states, np.empty_like(seq), np.empty_like(seq)).T for c in outs]
 
 
-def gust_batch(
-    filt: DavenportFilter, n_steps: int, dt: float, rngs: Sequence[np.random.Generator]
-) -> np.ndarray:
-    """Several stationary gust realisations, one per generator.
-
-    Column r equals ``gust_realization(filt, n_steps, dt, rngs[r])`` to the last bit.
+def wind_batch(
+    filt: DavenportFilter | GustFilter,
+    n_steps: int,
+    dt: float,
+    rngs: Sequence[np.random.Generator],
+    effective: bool = True,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Several stationary realisations of the free-stream and the effective gust.
 
     Parameters
     ----------
-    filt : DavenportFilter
+    filt : DavenportFilter or GustFilter
+        Without an admittance (a DavenportFilter) the effective gust is the free-stream one.
     n_steps : int
         Samples per run, >= 2; sample k is at t_k = k dt.
     dt : float
         Step, s.
     rngs : sequence of numpy.random.Generator
         One per run.
+    effective : bool
+        Also form the effective gust (else the second array is the first).
 
     Returns
     -------
-    ndarray, (n_steps, n_runs)
-        Gust speed dv, m/s, unscaled (the filter's own intensity).
+    dv, dv_e : ndarray, (n_steps, n_runs)
+        Free-stream and effective gust speed, m/s, unscaled (the filter's own intensity).
     """
     if n_steps < 2:
         raise ConfigError(
@@ -121,11 +133,35 @@ def gust_batch(
             "lengthen the horizon",
         )
     disc = discretize_filter(filt, dt)
-    out = np.empty((n_steps, len(rngs)))
+    same = not effective or np.array_equal(disc.C, disc.C_e)
+    rows = [disc.C] if same else [disc.C, disc.C_e]
+    dv = np.empty((n_steps, len(rngs)))
+    dv_e = dv if same else np.empty((n_steps, len(rngs)))
     chunk = 32  # runs per vectorised block (memory); results do not depend on it
     for r0 in range(0, len(rngs), chunk):
-        out[:, r0 : r0 + chunk] = _simulate(disc, n_steps, rngs[r0 : r0 + chunk])
-    return out
+        outs = _simulate(disc, n_steps, rngs[r0 : r0 + chunk], rows)
+        dv[:, r0 : r0 + chunk] = outs[0]
+        if not same:
+            dv_e[:, r0 : r0 + chunk] = outs[1]
+    return dv, dv_e
+
+
+def gust_batch(
+    filt: DavenportFilter | GustFilter,
+    n_steps: int,
+    dt: float,
+    rngs: Sequence[np.random.Generator],
+) -> np.ndarray:
+    """Several stationary free-stream gust realisations, one per generator.
+
+    Column r equals ``gust_realization(filt, n_steps, dt, rngs[r])`` to the last bit.
+
+    Returns
+    -------
+    ndarray, (n_steps, n_runs)
+        Gust speed dv, m/s, unscaled (the filter's own intensity).
+    """
+    return wind_batch(filt, n_steps, dt, rngs, effective=False)[0]
 
 
 def gust_realization(
@@ -250,11 +286,14 @@ class WindRealization:
     t : ndarray, (n_steps,)
         Time, s.
     dv : ndarray, (n_steps,)
-        Gust speed (scaled), m/s.
+        Free-stream gust speed at the dish (scaled by Eq. 35), m/s.
     v : ndarray, (n_steps,)
-        Wind speed ``vbar + dv``, m/s.
+        Free-stream wind speed ``vbar + dv``, m/s.
     T_d : ndarray, (n_steps,)
-        Torque ``k_T v |v|``, N m.
+        Torque ``k_T v_e |v_e|``, N m, of the effective speed ``v_e``.
+    v_e : ndarray, (n_steps,)
+        Effective wind speed ``vbar + dv_e``, the admittance-filtered speed the dish feels
+        (``v`` without an admittance), m/s.
     scale : float
         Gain applied to the unscaled filter output, 1 (0 for a zero gust amplitude).
     amplitude : float
@@ -270,9 +309,10 @@ class WindRealization:
     scale: float
     amplitude: float
     k_T: float
+    v_e: np.ndarray
 
     def __post_init__(self) -> None:
-        for name in ("t", "dv", "v", "T_d"):
+        for name in ("t", "dv", "v", "T_d", "v_e"):
             object.__setattr__(self, name, _readonly(getattr(self, name)))
 
 
@@ -289,11 +329,13 @@ def _gust_scales(scenario: Scenario, wind_params: WindParams, raw: np.ndarray) -
 
 def _scaled_gusts(
     scenario: Scenario, wind_params: WindParams, run_seeds: Sequence[int]
-) -> tuple[np.ndarray, np.ndarray]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Free-stream and effective gusts of the runs, scaled by Eq. 35 on the free stream."""
     n = scenario.n_steps
     rngs = [run_rng(scenario, s) for s in run_seeds]  # validates the seeds
     if scenario.gust_amplitude == 0.0:
-        return np.zeros((n, len(rngs))), np.zeros(len(rngs))
+        zero = np.zeros((n, len(rngs)))
+        return zero, zero, np.zeros(len(rngs))
     if scenario.mean_speed <= 0.0:
         raise ConfigError(
             None,
@@ -301,10 +343,11 @@ def _scaled_gusts(
             "the Davenport spectrum needs a mean speed > 0 m/s for a gust",
             "set mean_speed > 0 or gust_amplitude = 0",
         )
-    filt = davenport_filter(scenario.mean_speed, wind_params.L_u, wind_params.kappa)
-    raw = gust_batch(filt, n, scenario.dt, rngs)
+    filt = gust_filter(scenario.mean_speed, wind_params)
+    raw, raw_e = wind_batch(filt, n, scenario.dt, rngs)
     scales = _gust_scales(scenario, wind_params, raw)
-    return raw * scales, scales
+    dv = raw * scales
+    return dv, (dv if raw_e is raw else raw_e * scales), scales
 
 
 def realize(
@@ -312,9 +355,11 @@ def realize(
 ) -> WindRealization:
     """Realise the scenario's wind for one run (seed §4.1, Eq. 35).
 
-    The unscaled gust is :func:`gust_realization` of the Davenport filter for
-    (vbar, L_u, kappa) with the generator :func:`run_rng` ``(scenario, run_seed)``. It is then
-    scaled by ``scale``:
+    The unscaled free-stream gust is the Davenport filter's output for (vbar, L_u, kappa),
+    driven by the generator :func:`run_rng` ``(scenario, run_seed)``; the effective gust is
+    the same realisation through the model's aerodynamic admittance
+    (:func:`lct_opt.model.wind.filter.gust_filter`). Both are scaled by ``scale``, computed on
+    the free stream (Eq. 35 measures the wind, not the load):
 
     * ``gust_scaling = "realization"``: ``scale = A / ((max - min)/2 of the unscaled gust)``,
       so Eq. 35 gives exactly the scenario's amplitude A (to floating point);
@@ -338,18 +383,20 @@ def realize(
     -------
     WindRealization
     """
-    dv, scales = _scaled_gusts(scenario, wind_params, [run_seed])
+    dv, dv_e, scales = _scaled_gusts(scenario, wind_params, [run_seed])
     kT = wind_params.k_T if k_T is None else float(k_T)
     t = np.arange(scenario.n_steps) * scenario.dt
     v = scenario.mean_speed + dv[:, 0]
+    v_e = scenario.mean_speed + dv_e[:, 0]
     return WindRealization(
         t=t,
         dv=dv[:, 0],
         v=v,
-        T_d=wind_torque(v, kT),
+        T_d=wind_torque(v_e, kT),
         scale=float(scales[0]),
         amplitude=float(gust_amplitude(dv[:, 0])),
         k_T=kT,
+        v_e=v_e,
     )
 
 
@@ -372,6 +419,6 @@ def realize_batch(
     ndarray, (n_steps, n_runs)
         T_d, N m, on ``t_k = k dt``.
     """
-    dv, _ = _scaled_gusts(scenario, wind_params, list(run_seeds))
+    _, dv_e, _ = _scaled_gusts(scenario, wind_params, list(run_seeds))
     kT = wind_params.k_T if k_T is None else float(k_T)
-    return wind_torque(scenario.mean_speed + dv, kT)
+    return wind_torque(scenario.mean_speed + dv_e, kT)

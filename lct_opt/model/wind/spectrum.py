@@ -6,10 +6,11 @@ realise gusts, know the plant or the simulator.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
+
+from lct_opt.model.wind.rational import LN10, fit_log_magnitude, log_response_db
 
 # ----------------------------------------------------------------------------- the spectrum
 
@@ -85,8 +86,6 @@ NORMALIZED_FIT_RANGE = (1e-3 * 100.0 / 30.0, 50.0 * 5000.0 / 5.0)
 _FIT_POINTS = 400
 """Log-spaced points of the least-squares fit over :data:`NORMALIZED_FIT_RANGE`."""
 
-_LN10 = math.log(10.0)
-
 
 @dataclass(frozen=True)
 class DavenportFit:
@@ -126,12 +125,12 @@ class DavenportFit:
 
     def response_db(self, x: np.ndarray) -> np.ndarray:
         """``10 log10 |G(j x)|^2``, dB, for x (1) of any shape."""
-        return _fit_log_response(self._theta(), np.log(np.asarray(x, dtype=float)))
+        return log_response_db(self._theta(), np.log(np.asarray(x, dtype=float)))
 
     def error_db(self, x: np.ndarray) -> np.ndarray:
         """Fit error ``10 log10(|G(jx)|^2 / h(x))``, dB, for x (1) of any shape."""
         lx = np.log(np.asarray(x, dtype=float))
-        return _fit_log_response(self._theta(), lx) - _log_shape_db(lx)
+        return log_response_db(self._theta(), lx) - _log_shape_db(lx)
 
     def _theta(self) -> np.ndarray:
         return np.log(np.concatenate([[self.gain], self.poles, self.zeros]))
@@ -139,20 +138,7 @@ class DavenportFit:
 
 def _log_shape_db(lx: np.ndarray) -> np.ndarray:
     """``10 log10 h(x)`` for ``lx = ln x``, dB."""
-    return (lx - (4.0 / 3.0) * np.logaddexp(0.0, 2.0 * lx)) * (10.0 / _LN10)
-
-
-def _fit_log_response(theta: np.ndarray, lx: np.ndarray) -> np.ndarray:
-    """``10 log10 |G(jx)|^2`` for ``theta = ln[K, p_1..p_n, z_1..z_{n-1}]``, dB."""
-    n = (theta.size) // 2
-    lp, lz = theta[1 : 1 + n], theta[1 + n :]
-    lxc = lx[..., None]
-    val = (
-        2.0 * theta[0]
-        + np.sum(np.logaddexp(0.0, 2.0 * (lxc - lz)), axis=-1)
-        - np.sum(np.logaddexp(0.0, 2.0 * (lxc - lp)), axis=-1)
-    )
-    return val * (10.0 / _LN10)
+    return (lx - (4.0 / 3.0) * np.logaddexp(0.0, 2.0 * lx)) * (10.0 / LN10)
 
 
 def _fit_initial_guess(order: int, x_lo: float, x_hi: float) -> np.ndarray:
@@ -185,23 +171,12 @@ def refit_davenport(order: int = FIT_ORDER) -> DavenportFit:
     -------
     DavenportFit
     """
-    import scipy.optimize  # only needed here; kept out of the import of this module
-
     if order < 3:
         raise ValueError("the Davenport fit needs order >= 3")
     x_lo, x_hi = NORMALIZED_FIT_RANGE
-    lx = np.log(np.geomspace(x_lo, x_hi, _FIT_POINTS))
-    target = _log_shape_db(lx)
-    sol = scipy.optimize.least_squares(
-        lambda th: _fit_log_response(th, lx) - target,
-        _fit_initial_guess(order, x_lo, x_hi),
-        method="lm",
-        xtol=1e-15,
-        ftol=1e-15,
-        gtol=1e-15,
-        max_nfev=50_000,
+    th = fit_log_magnitude(
+        _log_shape_db, _fit_initial_guess(order, x_lo, x_hi), NORMALIZED_FIT_RANGE, _FIT_POINTS
     )
-    th = sol.x
     return DavenportFit(
         gain=float(np.exp(th[0])),
         poles=tuple(float(v) for v in np.sort(np.exp(th[1 : 1 + order]))),
