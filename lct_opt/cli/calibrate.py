@@ -10,22 +10,40 @@ from lct_opt.controllers.catalog import CONTROLLER_NAMES
 
 
 def _lines(res, spec, rounds: int, path: Path | None) -> list[str]:
+    from lct_opt.tuning.calibrate import REPORT_SEEDS
+
     lines = [
         f"calibrated k_T = {res.k_T:.5g} N m s^2/m^2 (physical {res.k_T_physical:.5g})",
         f"calibrated L_u = {res.L_u:.5g} m (physical {res.L_u_physical:.5g})",
     ]
+    if res.admittance_area is not None:
+        lines.append(
+            f"calibrated admittance area = {res.admittance_area:.4g} m^2 "
+            f"(geometric {res.area_physical:.4g})"
+        )
+    lines.append(f"expected RMS over seeds {REPORT_SEEDS[0]}-{REPORT_SEEDS[-1]} (never fitted):")
     lines += [
-        f"  {n}: {res.achieved[n]:.4f} arcsec (paper {t:.4f})" for n, t in res.targets.items()
+        f"  {t.scenario}: {t.mean:.4f} arcsec (paper {t.target:.4f}, {100 * t.residual:+.1f} %); "
+        f"single windows {t.p10:.3f}..{t.p90:.3f} (10th-90th percentile), "
+        f"{t.lo:.3f}..{t.hi:.3f} (min-max); stationary {t.stationary:.4f}"
+        for t in res.targets
     ]
+    rs = res.ratio_spread
     lines.append(
-        f"max relative residual {res.residual:.2e}; converged: {res.converged}; {res.wall_s:.1f} s"
+        f"ratio RMS(20, 10)/RMS(15, 6) of single windows: mean {rs['mean']:.3f}; "
+        f"{100 * rs['fraction_at_or_above_paper']:.1f} % of pairs reach the paper's "
+        f"{rs['paper']:.3f}"
+    )
+    lines.append(
+        f"max relative residual {res.residual:.2e}; converged (within 5 %): {res.converged}; "
+        f"{res.wall_s:.1f} s"
     )
     if spec is not None:
-        lines.append(f"DOB-CPC gains tuned inside the fit ({rounds} rounds, spec {spec.path})")
+        lines.append(f"DOB-CPC tuned inside the fit ({rounds} rounds, spec {spec.path.name})")
     if not res.converged:
         lines.append(
-            "the paper's two values are NOT both reproduced: the file holds the least-squares "
-            "compromise (see max relative residual)"
+            "the paper's two values are NOT both met in expectation: the file holds the "
+            "least-squares compromise (see max relative residual)"
         )
     if path is None:
         lines.append("dry run: nothing written")
@@ -37,6 +55,7 @@ def _lines(res, spec, rounds: int, path: Path | None) -> list[str]:
 
 
 def cmd_calibrate(args: argparse.Namespace) -> int:
+
     from lct_opt.controllers.gains import load_gains
     from lct_opt.model.params import load_model
     from lct_opt.tuning.calibrate import calibrate, write_calibration

@@ -20,6 +20,7 @@ from lct_opt.cli import (
     embedded,
     export,
     model,
+    reconstruct,
     simulate,
     sweep,
     synth,
@@ -28,7 +29,19 @@ from lct_opt.cli import (
 from lct_opt.cli.common import EXIT_CODES, EXIT_INTERNAL, EXIT_INTERRUPTED, EXIT_USAGE
 from lct_opt.io.errors import LctOptError
 
-COMMANDS = (model, simulate, synth, tune, compare, calibrate, export, embedded, analyze, sweep)
+COMMANDS = (
+    model,
+    simulate,
+    synth,
+    tune,
+    compare,
+    calibrate,
+    reconstruct,
+    export,
+    embedded,
+    analyze,
+    sweep,
+)
 """The command modules, in the order ``lct-opt --help`` lists them."""
 
 

@@ -12,16 +12,11 @@ from pathlib import Path
 import numpy as np
 
 from lct_opt.controllers.catalog import CONTROLLER_NAMES, Controller
-from lct_opt.controllers.gains import GainSet
 from lct_opt.io.atomic import atomic_write_json, atomic_write_text
-from lct_opt.loop.runs import simulate
-from lct_opt.loop.setup import setup_controller
 from lct_opt.model.paper import REQUIREMENT_ARCSEC
-from lct_opt.model.params import ModelData
-from lct_opt.model.scenario import Scenario, load_scenario
 from lct_opt.report.figures import plt, save_figure
 from lct_opt.studies.claims import ClaimVerdict
-from lct_opt.studies.compare import ComparisonResult, gains_for
+from lct_opt.studies.compare import ComparisonResult, ErrorTraces, StepTraces
 
 LABELS = {c.value: c.label for c in Controller}
 COLORS = {"p": "tab:gray", "hinf": "tab:blue", "p+lqrdob": "tab:orange", "hinf+lqrdob": "tab:red"}
@@ -63,7 +58,7 @@ def table_csv(cmp: ComparisonResult) -> str:
 def table_markdown(cmp: ComparisonResult) -> str:
     n = len(cmp.seeds)
     head = ["scenario"] + [LABELS.get(c, c) for c in cmp.controllers]
-    head += [f"{LABELS.get(c, c)} vs P" for c in cmp.controllers if c != "p"]
+    head += [f"{LABELS.get(c, c)}: change against P" for c in cmp.controllers if c != "p"]
     head += ['3" met by']
     lines = [
         f"RMS pointing error over 10-20 s, arcsec ({'mean ± std over ' if n > 1 else ''}"
@@ -81,13 +76,14 @@ def table_markdown(cmp: ComparisonResult) -> str:
         for c in cmp.controllers:
             if c != "p":
                 r = cmp.reduction_vs_p(s, c)
-                cells.append("—" if math.isnan(r) else f"{r:.1f} %")
+                cells.append("—" if math.isnan(r) else f"{-r:+.1f} %")
         met = [LABELS.get(c, c) for c in cmp.controllers if cmp.mean(s, c) < REQUIREMENT_ARCSEC]
         cells.append(", ".join(met) or "none")
         lines.append("| " + " | ".join(cells) + " |")
     lines.append("")
     lines.append(
-        "Bold: meets the 3 arcsec requirement. Reductions are of the mean RMS relative to P."
+        "Bold: meets the 3 arcsec requirement. Change against P: (RMS / RMS of P - 1) x 100 "
+        'on the mean RMS; negative is better (-90 % is the paper\'s "reduced by 90 %").'
     )
     return "\n".join(lines) + "\n"
 
@@ -117,32 +113,32 @@ def claims_text(claims: list[ClaimVerdict]) -> str:
     return "\n".join(out)
 
 
-def error_trace_figures(
-    model: ModelData, gains: GainSet | dict, out: Path, hinf=None, seed: int = 0
-) -> list[Path]:
+def error_trace_figures(traces: ErrorTraces, out: Path) -> list[Path]:
     """Figs. 12-14: error traces of the four controllers, one figure per gust amplitude."""
     paths = []
     for amp in (2, 6, 10):
         fig, axes = plt.subplots(3, 1, figsize=(9, 9), sharex=True)
         for ax, v in zip(axes, (10, 15, 20), strict=True):
-            sc = load_scenario(f"v{v}-a{amp}")
+            name = f"v{v}-a{amp}"
             peak = 0.0
             for ctrl in CONTROLLER_NAMES:
-                g = gains_for(gains, sc.name, ctrl)
-                res = simulate(setup_controller(ctrl, g, hinf, model=model), sc, model, [seed])
+                res = traces.runs[(name, ctrl)]
                 sc0 = res.scores[0]
                 m = res.t >= 8.0
                 lab = f"{LABELS[ctrl]} ({'diverged' if sc0.diverged else f'{sc0.rms_arcsec:.2f}'})"
                 ax.plot(res.t[m], res.e_arcsec[0][m], lw=0.7, color=COLORS[ctrl], label=lab)
-                w = (res.t >= sc.window[0]) & (res.t < sc.window[1])
+                w = (res.t >= res.window[0]) & (res.t < res.window[1])
                 if not sc0.diverged:
                     peak = max(peak, float(np.abs(res.e_arcsec[0][w]).max()))
+            lim = 1.15 * max(peak, REQUIREMENT_ARCSEC)
             ax.axhspan(-REQUIREMENT_ARCSEC, REQUIREMENT_ARCSEC, color="tab:green", alpha=0.12, lw=0)
-            ax.axvline(sc.window[0], color="k", lw=0.5, ls=":")
-            ax.set_ylim(-1.15 * max(peak, REQUIREMENT_ARCSEC), 1.15 * max(peak, REQUIREMENT_ARCSEC))
+            ax.axvline(traces.window[0], color="k", lw=0.5, ls=":")
+            ax.set_ylim(-lim, lim)
             ax.set_ylabel("e [arcsec]")
             ax.set_title(
-                f"mean {v} m/s, gust amplitude {amp} m/s (RMS over 10-20 s in legend)", fontsize=9
+                f"mean {v} m/s, gust amplitude {amp} m/s, seed {traces.seed} (RMS over "
+                "10-20 s in legend)",
+                fontsize=9,
             )
             ax.legend(fontsize=7, loc="upper right", ncol=2)
             ax.grid(alpha=0.3)
@@ -151,34 +147,24 @@ def error_trace_figures(
     return paths
 
 
-def step_response_figure(
-    model: ModelData,
-    gains: GainSet,
-    out: Path,
-    hinf=None,
-    windy: Scenario | None = None,
-    seed: int = 0,
-) -> Path:
+def step_response_figure(traces: StepTraces, out: Path) -> Path:
     """Fig. 5: step responses without and with wind, each controller with and without CSP."""
-    windy = windy or load_scenario("v20-a10")
-    calm = windy.with_wind(0.0, 0.0, name="no wind")
     fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharex=True)
-    no_csp = gains.replace(delta_h=1e6)
-    for col, sc in enumerate((calm, windy)):
+    for col, case in enumerate(traces.cases):
         for ctrl in CONTROLLER_NAMES:
-            variants = (
-                [(gains, "-", "")]
-                if ctrl == "p"
-                else [(no_csp, "--", " without CSP"), (gains, "-", " with CSP")]
-            )
-            for g, ls, tag in variants:
-                res = simulate(setup_controller(ctrl, g, hinf, model=model), sc, model, [seed])
+            for with_csp in (False, True):
+                res = traces.runs.get((case, ctrl, with_csp))
+                if res is None:
+                    continue
+                ls, tag = ("-", " with CSP") if with_csp else ("--", " without CSP")
+                if ctrl == "p":
+                    ls, tag = "-", ""
                 lab = LABELS[ctrl] + tag + (" (diverged)" if res.scores[0].diverged else "")
                 axes[0, col].plot(
                     res.t, res.theta_A_deg[0], ls, lw=0.9, color=COLORS[ctrl], label=lab
                 )
                 axes[1, col].plot(res.t, res.e_arcsec[0] / 3600, ls, lw=0.9, color=COLORS[ctrl])
-        axes[0, col].set_title("(a) no wind" if col == 0 else f"(b) {windy.name}")
+        axes[0, col].set_title("(a) no wind" if col == 0 else f"(b) {case}, seed {traces.seed}")
         axes[1, col].set_ylim(-0.3, 0.6)
         axes[1, col].set_xlabel("time [s]")
         for ax in axes[:, col]:

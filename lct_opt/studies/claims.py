@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lct_opt.model.paper import CLAIMED_REDUCTION_PCT, REQUIREMENT_ARCSEC
+from lct_opt.model.paper import CLAIMED_REDUCTION_PCT, REQUIREMENT_ARCSEC, TABLE5_ARCSEC
 from lct_opt.model.paper import FAILING_CASES as PAPER_FAILS
 from lct_opt.model.params import ModelData
 from lct_opt.studies.compare import ComparisonResult
@@ -146,6 +146,7 @@ def judge_claims(cmp: ComparisonResult, hinf_context: str = "") -> list[ClaimVer
                 why,
             )
         )
+    out += _table5(cmp)
     if has("hinf+lqrdob"):
         grid = _grid(cmp, "hinf+lqrdob")
         if grid is not None:
@@ -164,6 +165,43 @@ def judge_claims(cmp: ComparisonResult, hinf_context: str = "") -> list[ClaimVer
                 )
             )
     return out
+
+
+TABLE5_TOLERANCE = 0.05
+"""Relative tolerance within which the expected RMS meets a Table 5 value."""
+
+
+def _table5(cmp: ComparisonResult) -> list[ClaimVerdict]:
+    """Table 5's two published values, met in expectation within 5 %, with the seed spread."""
+    if "hinf+lqrdob" not in cmp.controllers:
+        return []
+    cases = [s for s in TABLE5_ARCSEC if s in cmp.scenarios]
+    if not cases:
+        return []
+    rows, ok = [], True
+    for s in cases:
+        c = cmp.cells[(s, "hinf+lqrdob")]
+        v = np.array(c.rms_arcsec)
+        mean, target = c.mean, TABLE5_ARCSEC[s]
+        hit = bool(abs(mean / target - 1.0) <= TABLE5_TOLERANCE)
+        ok = ok and hit
+        lo, hi = np.percentile(v, [10, 90]) if v.size > 1 else (mean, mean)
+        rows.append(
+            f"{s}: mean {mean:.3f} (paper {target:.4f}, {100 * (mean / target - 1):+.1f} %); "
+            f"single 20 s windows {lo:.3f}..{hi:.3f} (10th-90th percentile of {v.size} seeds)"
+        )
+    return [
+        ClaimVerdict(
+            "H-inf+LQR-DOB gives Table 5's 1.9860 arcsec at (15, 6) and 7.8560 at (20, 10) "
+            "(seed §4.2 B), met in expectation within 5 %",
+            ok,
+            "\n".join(rows),
+            ""
+            if ok
+            else "the expected RMS misses a published value by more than 5 %; the "
+            "spread of single windows shows how far one realisation can fall from it",
+        )
+    ]
 
 
 def _grid(cmp: ComparisonResult, ctrl: str) -> np.ndarray | None:

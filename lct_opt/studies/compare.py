@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -63,7 +64,7 @@ class ComparisonResult:
     controllers : list of str
     seeds : list of int
     wall_s : float
-        Time for the grid, s.
+        Time for the grid, s (run-dependent: written to the run file, not the grid file).
     provenance : dict
     """
 
@@ -87,7 +88,6 @@ class ComparisonResult:
             "scenarios": self.scenarios,
             "controllers": self.controllers,
             "seeds": self.seeds,
-            "wall_s": self.wall_s,
             "provenance": self.provenance,
             "cells": [
                 {
@@ -118,7 +118,7 @@ class ComparisonResult:
             d["scenarios"],
             d["controllers"],
             d["seeds"],
-            d["wall_s"],
+            float(d.get("wall_s", 0.0)),
             d.get("provenance", {}),
         )
 
@@ -203,3 +203,70 @@ def tuned_gains(dirs: list, model: ModelData, base: GainSet) -> tuple[dict, list
     found = tuned_sets(dirs, model)
     out = {k: lg.gains for k, lg in found.items()}
     return out, [display_path(lg.path) or "" for lg in found.values()]
+
+
+@dataclass(frozen=True)
+class ErrorTraces:
+    """One traced run of each controller on each of the nine cases (Figs. 12-14).
+
+    Attributes
+    ----------
+    runs : dict
+        (scenario, controller) to a one-run SimResult with traces.
+    seed : int
+        The run seed (a held-out seed).
+    window : tuple of float
+        Scoring window, s.
+    """
+
+    runs: dict[tuple[str, str], Any]
+    seed: int
+    window: tuple[float, float]
+
+
+def error_traces(model: ModelData, gains, seed: int, hinf=None) -> ErrorTraces:
+    """Traced runs of the four controllers on the nine cases with their gains."""
+    runs = {}
+    window = (10.0, 20.0)
+    for name in list_scenarios():
+        sc = load_scenario(name)
+        window = sc.window
+        for ctrl in CONTROLLER_NAMES:
+            setup = setup_controller(ctrl, gains_for(gains, name, ctrl), hinf, model=model)
+            runs[(name, ctrl)] = simulate(setup, sc, model, [seed])
+    return ErrorTraces(runs, seed, window)
+
+
+@dataclass(frozen=True)
+class StepTraces:
+    """Step responses without and with wind, with and without the switching policy (Fig. 5).
+
+    Attributes
+    ----------
+    runs : dict
+        (case, controller, with_csp) to a one-run SimResult; P has only ``with_csp=True``.
+    cases : tuple of str
+        ``"no wind"`` and the windy scenario's name.
+    seed : int
+    """
+
+    runs: dict[tuple[str, str, bool], Any]
+    cases: tuple[str, str]
+    seed: int
+
+
+def step_traces(
+    model: ModelData, gains: GainSet, seed: int, hinf=None, windy: Scenario | None = None
+) -> StepTraces:
+    """The runs of Fig. 5: the switch disabled (delta_h = 1e6 deg) against the gains' own."""
+    windy = windy or load_scenario("v20-a10")
+    calm = windy.with_wind(0.0, 0.0, name="no wind")
+    no_csp = gains.replace(delta_h=1e6)
+    runs = {}
+    for sc in (calm, windy):
+        for ctrl in CONTROLLER_NAMES:
+            variants = [(gains, True)] if ctrl == "p" else [(no_csp, False), (gains, True)]
+            for g, with_csp in variants:
+                setup = setup_controller(ctrl, g, hinf, model=model)
+                runs[(sc.name, ctrl, with_csp)] = simulate(setup, sc, model, [seed])
+    return StepTraces(runs, (calm.name, windy.name), seed)
