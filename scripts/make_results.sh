@@ -5,10 +5,13 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 lct-opt model --json > results/model.json
-lct-opt synth --method riccati --out lct_opt/data/controllers/hinf_riccati.json --json > /dev/null
 lct-opt synth --method riccati --out results/hinf_riccati.json --plot-weights results/hinf_weights.png --json > results/synth_riccati_summary.json
+cp results/hinf_riccati.json lct_opt/data/controllers/hinf_riccati.json  # the shipped default
 lct-opt synth --method lmi --out results/hinf_lmi.json --json > results/synth_lmi_summary.json || true  # see the LMI notes in the README
-[ "${SKIP_CALIBRATE:-0}" = 1 ] || lct-opt calibrate --tune --out lct_opt/data/calibration.toml
+if [ "${SKIP_CALIBRATE:-0}" != 1 ]; then
+  lct-opt calibrate --tune --out results/calibration.toml
+  cp results/calibration.toml lct_opt/data/calibration.toml  # the shipped calibration
+fi
 lct-opt tune --all --out results/gains
 lct-opt tune --all --spec dob_cpc_p --out results/gains_p
 lct-opt tune --robust --out results/gains

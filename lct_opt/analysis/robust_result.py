@@ -212,5 +212,4 @@ class RobustResult:
             "stats": {m: self.stats(m).__dict__ for m in metrics},
             "nominal": self.nominal.__dict__,
             "samples": [s.__dict__ for s in self.samples],
-            "wall_s": self.wall_s,
         }

@@ -20,6 +20,7 @@ from lct_opt.cli.common import (
 def cmd_compare(args: argparse.Namespace) -> int:
     from lct_opt.controllers.gains import load_gains
     from lct_opt.io.progress import progress_bar
+    from lct_opt.io.runfile import write_run_file
     from lct_opt.report.compare import (
         claims_text,
         error_trace_figures,
@@ -51,6 +52,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     if not args.no_figures:
         files += error_trace_figures(model, gains, out, hinf=args.hinf)
         files.append(step_response_figure(model, base, out, hinf=args.hinf))
+    files.append(write_run_file(out, "compare", {"grid": cmp.wall_s}))
     text = "\n".join(
         [
             table_markdown(cmp),

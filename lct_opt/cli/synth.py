@@ -47,7 +47,6 @@ def _summary(res, out: Path, red) -> dict:
         "phase_margin_deg": d["phase_margin_deg"],
         "crossover_rad_s": d["crossover_rad_s"],
         "order": res.order,
-        "solve_s": res.solve_time_s,
         "method": res.method,
         "out": str(out),
         "conditioning": d["conditioning"],
@@ -65,6 +64,7 @@ def _summary(res, out: Path, red) -> dict:
 
 
 def cmd_synth(args: argparse.Namespace) -> int:
+    from lct_opt.io.runfile import write_run_file
     from lct_opt.synth import plot_weights, reduce, synthesize
     from lct_opt.synth.weights import load_weights
 
@@ -80,6 +80,12 @@ def cmd_synth(args: argparse.Namespace) -> int:
         )
     out = Path(args.out) if args.out else default_out(f"hinf_{args.method}.json")
     res.save(out)
+    write_run_file(
+        out.parent,
+        f"synth --method {args.method}",
+        {"solve": res.solve_time_s},
+        name=f"run_{out.stem}.json",
+    )
     if args.plot_weights:
         plot_weights(weights, args.plot_weights)
         lines.append(f"weights plot: {args.plot_weights}")

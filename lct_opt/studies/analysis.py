@@ -64,6 +64,7 @@ def write_analysis_results(
     from lct_opt.analysis.robust_spec import load_robust_spec
     from lct_opt.analysis.validation import compare_grid
     from lct_opt.io.atomic import atomic_write_json, atomic_write_text
+    from lct_opt.io.runfile import write_run_file
     from lct_opt.model.scenario import list_scenarios, load_scenario
     from lct_opt.report.frequency import write_frequency_report
     from lct_opt.report.robust import write_robust_report
@@ -124,4 +125,7 @@ def write_analysis_results(
     ]
     files += write_robust_report(results, out / "robust")
     files.append(atomic_write_json(out / "robust" / "robust.json", [r.to_dict() for r in results]))
+    files.append(
+        write_run_file(out / "robust", "analyze report", {r.label: r.wall_s for r in results})
+    )
     return files

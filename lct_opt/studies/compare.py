@@ -63,7 +63,7 @@ class ComparisonResult:
     controllers : list of str
     seeds : list of int
     wall_s : float
-        Time for the grid, s.
+        Time for the grid, s (run-dependent: written to the run file, not the grid file).
     provenance : dict
     """
 
@@ -87,7 +87,6 @@ class ComparisonResult:
             "scenarios": self.scenarios,
             "controllers": self.controllers,
             "seeds": self.seeds,
-            "wall_s": self.wall_s,
             "provenance": self.provenance,
             "cells": [
                 {
@@ -118,7 +117,7 @@ class ComparisonResult:
             d["scenarios"],
             d["controllers"],
             d["seeds"],
-            d["wall_s"],
+            float(d.get("wall_s", 0.0)),
             d.get("provenance", {}),
         )
 
