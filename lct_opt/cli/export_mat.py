@@ -47,7 +47,15 @@ def add_controller_options(p: argparse.ArgumentParser) -> None:
 
 
 def controller_from(args: argparse.Namespace):
-    """The model, the loaded gains, the scenario and the controller set-up the options name."""
+    """The model, the loaded gains, the scenario and the controller set-up the options name.
+
+    Raises
+    ------
+    LctOptError
+        When ``--rate`` is not a rate the scenario's plant step allows.
+    """
+    from lct_opt.io.errors import LctOptError
+    from lct_opt.loop.structure import Sampling
     from lct_opt.model.scenario import load_scenario
     from lct_opt.tuning.sources import load_gain_ref
 
@@ -55,6 +63,10 @@ def controller_from(args: argparse.Namespace):
     lg = load_gain_ref(args.gains, model, force=args.force)
     controller = args.controller or lg.controller or "hinf+lqrdob"
     sc = load_scenario(args.scenario or (lg.scenarios[0] if lg.scenarios else "v15-a6"))
+    try:
+        Sampling.at_rate(args.rate, sc.dt)
+    except ValueError as exc:
+        raise LctOptError(f"--rate: {exc}") from exc
     setup = lg.setup(controller, args.hinf, None, model)
     return model, lg, sc, setup
 

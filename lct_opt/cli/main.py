@@ -19,6 +19,8 @@ from lct_opt.cli import (
     compare,
     embedded,
     export,
+    export_fmu,
+    export_mat,
     model,
     simulate,
     sweep,
@@ -28,7 +30,20 @@ from lct_opt.cli import (
 from lct_opt.cli.common import EXIT_CODES, EXIT_INTERNAL, EXIT_INTERRUPTED, EXIT_USAGE
 from lct_opt.io.errors import LctOptError
 
-COMMANDS = (model, simulate, synth, tune, compare, calibrate, export, embedded, analyze, sweep)
+COMMANDS = (
+    model,
+    simulate,
+    synth,
+    tune,
+    compare,
+    calibrate,
+    export,
+    export_mat,
+    export_fmu,
+    embedded,
+    analyze,
+    sweep,
+)
 """The command modules, in the order ``lct-opt --help`` lists them."""
 
 
