@@ -49,6 +49,12 @@ COMPOSITION = (
 """How the blocks make the controller (also written into the file as ``composition``)."""
 
 
+HEADER_BYTES = 116
+"""Length of the descriptive text that opens a MAT v5 file."""
+HEADER_TEXT = b"MATLAB 5.0 MAT-file, written by lct-opt export-mat"
+"""That text: fixed, so the same export gives the same bytes."""
+
+
 @dataclass(frozen=True)
 class MatBlock:
     """One discrete block :math:`x_{k+1} = A x_k + B u_k`, :math:`y_k = C x_k + D u_k`.
@@ -388,5 +394,7 @@ def export_mat(
     doc, blocks, rho = mat_document(setup, model, scenario, rate_hz, gains_label)
     buf = io.BytesIO()
     scipy.io.savemat(buf, doc, format="5", oned_as="row", long_field_names=True)
-    path = atomic_write_bytes(Path(out), buf.getvalue())
+    data = bytearray(buf.getvalue())
+    data[:HEADER_BYTES] = HEADER_TEXT.ljust(HEADER_BYTES)  # savemat's carries the time
+    path = atomic_write_bytes(Path(out), bytes(data))
     return MatExportResult(path, setup.name, float(rate_hz), float(doc["Ts"]), blocks, rho)

@@ -184,3 +184,11 @@ def test_p_controller_is_a_static_gain(model, scenario, tmp_path):
     assert b.A.shape == (0, 0) and b.B.shape == (0, 1) and b.C.shape == (1, 0)
     assert float(b.D[0, 0]) == 42.0
     assert [bl.name for bl in res.blocks] == ["p"]
+
+
+def test_same_export_same_bytes(model, scenario, tmp_path):
+    setup = setup_controller("hinf+lqrdob", load_gains())
+    a = export_mat(setup, model, scenario, 1000.0, tmp_path / "a.mat", "default")
+    b = export_mat(setup, model, scenario, 1000.0, tmp_path / "b.mat", "default")
+    assert a.path.read_bytes() == b.path.read_bytes()
+    assert _load(a.path)["__header__"].startswith(b"MATLAB 5.0 MAT-file, written by lct-opt")
