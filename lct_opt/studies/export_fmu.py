@@ -26,7 +26,7 @@ from lct_opt.loop.setup import ControllerSetup
 from lct_opt.loop.structure import C_NAMES
 from lct_opt.model.params import ModelData
 from lct_opt.model.scenario import Scenario
-from lct_opt.studies import fmu_c
+from lct_opt.studies import fmi2_decl, fmu_c
 from lct_opt.studies.export_c import (
     PREFIX,
     ExportError,
@@ -93,7 +93,7 @@ SOURCES = (
     f"{PREFIX}.c",
     f"{PREFIX}.h",
     fmu_c.WRAPPER_FILE,
-    fmu_c.DECL_FILE,
+    fmi2_decl.DECL_FILE,
 )
 """Files under ``sources/``; the ``.c`` among them are the ones to compile."""
 
@@ -222,27 +222,43 @@ def model_description(
             "variableNamingConvention": "flat",
         },
     )
-    cs = ET.SubElement(
+    _co_simulation(root, identifier)
+    _units_and_logging(root)
+    ET.SubElement(
         root,
-        "CoSimulation",
-        {
-            "modelIdentifier": identifier,
-            "needsExecutionTool": "false",
-            "canHandleVariableCommunicationStepSize": "true",
-            "canInterpolateInputs": "false",
-            "maxOutputDerivativeOrder": "0",
-            "canRunAsynchronuously": "false",
-            "canBeInstantiatedOnlyOncePerProcess": "false",
-            "canNotUseMemoryManagementFunctions": "false",
-            "canGetAndSetFMUstate": "false",
-            "canSerializeFMUstate": "false",
-            "providesDirectionalDerivative": "false",
-        },
+        "DefaultExperiment",
+        {"startTime": "0.0", "stopTime": repr(float(stop_time)), "stepSize": repr(period)},
     )
+    _variables(root, variables, deps)
+    ET.indent(root, space="  ")
+    return ET.tostring(root, encoding="UTF-8", xml_declaration=True) + b"\n"
+
+
+CAPABILITIES = {
+    "needsExecutionTool": "false",
+    "canHandleVariableCommunicationStepSize": "true",
+    "canInterpolateInputs": "false",
+    "maxOutputDerivativeOrder": "0",
+    "canRunAsynchronuously": "false",
+    "canBeInstantiatedOnlyOncePerProcess": "false",
+    "canNotUseMemoryManagementFunctions": "false",
+    "canGetAndSetFMUstate": "false",
+    "canSerializeFMUstate": "false",
+    "providesDirectionalDerivative": "false",
+}
+"""The co-simulation capability flags: any whole number of periods per step, no input
+interpolation, no state saving, several instances per process (no globals)."""
+
+
+def _co_simulation(root: ET.Element, identifier: str) -> None:
+    cs = ET.SubElement(root, "CoSimulation", {"modelIdentifier": identifier, **CAPABILITIES})
     files = ET.SubElement(cs, "SourceFiles")
     for name in SOURCES:
         if name.endswith(".c"):
             ET.SubElement(files, "File", {"name": name})
+
+
+def _units_and_logging(root: ET.Element) -> None:
     units = ET.SubElement(root, "UnitDefinitions")
     for name, (base, display) in UNITS.items():
         u = ET.SubElement(units, "Unit", {"name": name})
@@ -256,11 +272,11 @@ def model_description(
         ("logAll", "other messages, with debug logging on"),
     ):
         ET.SubElement(cats, "Category", {"name": name, "description": what})
-    ET.SubElement(
-        root,
-        "DefaultExperiment",
-        {"startTime": "0.0", "stopTime": repr(float(stop_time)), "stepSize": repr(period)},
-    )
+
+
+def _variables(root: ET.Element, variables: tuple[FmuVariable, ...], deps: tuple[int, ...]) -> None:
+    """ModelVariables (inputs continuous with start 0, the output discrete and calculated)
+    and ModelStructure (the output, with its direct dependencies)."""
     mv = ET.SubElement(root, "ModelVariables")
     for vr, v in enumerate(variables):
         attrs = {
@@ -284,8 +300,6 @@ def model_description(
     unknown = {"index": str(len(variables)), "dependencies": " ".join(str(i + 1) for i in deps)}
     for tag in ("Outputs", "InitialUnknowns"):
         ET.SubElement(ET.SubElement(ms, tag), "Unknown", unknown)
-    ET.indent(root, space="  ")
-    return ET.tostring(root, encoding="UTF-8", xml_declaration=True) + b"\n"
 
 
 def build_binary(src: Path, identifier: str, gcc: str) -> bytes:
@@ -302,7 +316,7 @@ def build_binary(src: Path, identifier: str, gcc: str) -> bytes:
         When a compilation or the link fails, with the compiler's message.
     """
     common = ["-std=c99", "-O2", "-fPIC", "-fvisibility=hidden", "-ffp-contract=off"]
-    common += ["-Wall", "-Werror", f"-D{fmu_c.OWN_DECLARATIONS}"]
+    common += ["-Wall", "-Werror", f"-D{fmi2_decl.OWN_DECLARATIONS}"]
     objects = []
     for name in SOURCES:
         if not name.endswith(".c"):
@@ -337,6 +351,45 @@ def fmu_archive(members: dict[str, bytes]) -> bytes:
     return buf.getvalue()
 
 
+@dataclass(frozen=True)
+class _Built:
+    """The FMU's files as built in a scratch folder (none of them an output yet)."""
+
+    guid: str
+    sources: dict[str, bytes]
+    binary: bytes
+    replay: dict[str, bytes]
+    c_readme: bytes
+
+
+def _build(
+    setup: ControllerSetup,
+    model: ModelData,
+    scenario: Scenario,
+    rate_hz: float,
+    period: float,
+    label: str,
+    identifier: str,
+    gcc: str,
+    record_seconds: float,
+    seed: int,
+) -> _Built:
+    """Generate the step with ``export-c`` in a scratch folder, add the wrapper (ticking
+    every ``period`` s) with the GUID of the sources, and build the binary there."""
+    with tempfile.TemporaryDirectory(prefix="lct_fmu_") as tmp:
+        src = Path(tmp)
+        export_c(setup, model, scenario, rate_hz, src, label, record_seconds, seed)
+        sources = {n: (src / n).read_bytes() for n in SOURCES[:4]}
+        sources[fmi2_decl.DECL_FILE] = fmi2_decl.DECLARATIONS.encode()
+        guid = _guid(identifier, period, sources)
+        sources[fmu_c.WRAPPER_FILE] = fmu_c.wrapper_source(guid, period).encode()
+        for name, data in sources.items():
+            (src / name).write_bytes(data)
+        binary = build_binary(src, identifier, gcc)
+        replay = {n: (src / n).read_bytes() for n in ("inputs.csv", "expected_u.csv")}
+        return _Built(guid, sources, binary, replay, (src / "README.md").read_bytes())
+
+
 README = """\
 # {identifier}: FMI 2.0 co-simulation FMU of the LCT azimuth controller
 
@@ -357,6 +410,13 @@ Inputs: `theta_A` (rad), `omega_A` (rad/s), `theta_m` (rad), `ref` (rad). Output
 - `sources/` builds the binary again: compile the `.c` files against the standard
   `fmi2Functions.h`, or with `-D{own}` against the declarations in `{decl}`.
 """
+
+
+README_CONSTANTS = {
+    "tol": fmu_c.STEP_TOLERANCE,
+    "own": fmi2_decl.OWN_DECLARATIONS,
+    "decl": fmi2_decl.DECL_FILE,
+}
 
 
 def export_fmu(
@@ -404,30 +464,21 @@ def export_fmu(
     deps = direct_dependencies(at.setup, at.inputs, at.dt_c)
     u_com = float(at.inputs.c[C_NAMES.index("U_COM")])
     variables = fmu_variables(at.setup.structure.sampling.diff_velocity, u_com)
-    with tempfile.TemporaryDirectory(prefix="lct_fmu_") as tmp:
-        src = Path(tmp)
-        res = export_c(setup, model, scenario, rate_hz, src, label, record_seconds, seed)
-        sources = {n: (src / n).read_bytes() for n in SOURCES[:4]}
-        sources[fmu_c.DECL_FILE] = fmu_c.DECLARATIONS.encode()
-        guid = _guid(identifier, at.dt_c, sources)
-        sources[fmu_c.WRAPPER_FILE] = fmu_c.wrapper_source(guid, at.dt_c).encode()
-        for name, data in sources.items():
-            (src / name).write_bytes(data)
-        binary = build_binary(src, identifier, gcc)
-        replay = {n: (src / n).read_bytes() for n in ("inputs.csv", "expected_u.csv")}
-        c_readme = (src / "README.md").read_bytes()
-    steps = replay["expected_u.csv"].count(b"\n")
+    built = _build(
+        setup, model, scenario, rate_hz, at.dt_c, label, identifier, gcc, record_seconds, seed
+    )
+    steps = built.replay["expected_u.csv"].count(b"\n")
     description = (
         f"LCT azimuth DOB-CPC controller {setup.name}, gain set {label}, {rate_hz:g} Hz, "
         f"model {model.hash[:12]}"
     )
-    members = {f"sources/{n}": b for n, b in sources.items()}
-    members[f"binaries/{PLATFORM}/{identifier}.so"] = binary
+    members = {f"sources/{n}": b for n, b in built.sources.items()}
+    members[f"binaries/{PLATFORM}/{identifier}.so"] = built.binary
     members["modelDescription.xml"] = model_description(
-        identifier, guid, description, at.dt_c, deps, steps * at.dt_c, variables
+        identifier, built.guid, description, at.dt_c, deps, steps * at.dt_c, variables
     )
-    members["documentation/c_step.md"] = c_readme
-    members.update({f"documentation/replay/{n}": b for n, b in replay.items()})
+    members["documentation/c_step.md"] = built.c_readme
+    members.update({f"documentation/replay/{n}": b for n, b in built.replay.items()})
     members["documentation/README.md"] = README.format(
         identifier=identifier,
         controller=setup.name,
@@ -436,21 +487,19 @@ def export_fmu(
         rate_hz=rate_hz,
         version=__version__,
         deps=" and ".join(variables[i].name for i in deps),
-        tol=fmu_c.STEP_TOLERANCE,
-        own=fmu_c.OWN_DECLARATIONS,
-        decl=fmu_c.DECL_FILE,
+        **README_CONSTANTS,
     ).encode()
     path = atomic_write_bytes(Path(out), fmu_archive(members))
     return FmuExportResult(
         path,
         identifier,
-        guid,
+        built.guid,
         setup.name,
         float(rate_hz),
         at.dt_c,
         tuple(sorted(members)),
         tuple(variables[i].name for i in deps),
         steps,
-        res.controller_spectral_radius,
-        res.loop_spectral_radius,
+        at.controller_spectral_radius,
+        at.loop_spectral_radius,
     )

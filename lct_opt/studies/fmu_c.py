@@ -1,9 +1,9 @@
 """The C text of the FMI 2.0 co-simulation wrapper around the generated controller step.
 
 Owns the wrapper (``lct_fmi2.c``: instances, modes, value references, the whole-period
-stepping and its refusals) and the declarations of the FMI 2.0 types and functions it
-implements (``lct_fmi2_decl.h``, for builds without the standard headers). Must not generate
-the controller step itself (:mod:`lct_opt.studies.export_c`) or write files.
+stepping and its refusals). Must not generate the controller step itself
+(:mod:`lct_opt.studies.export_c`), declare the FMI types (:mod:`lct_opt.studies.fmi2_decl`)
+or write files.
 """
 
 from __future__ import annotations
@@ -11,145 +11,10 @@ from __future__ import annotations
 from lct_opt.studies.export_c import PREFIX
 
 WRAPPER_FILE = "lct_fmi2.c"
-DECL_FILE = "lct_fmi2_decl.h"
-OWN_DECLARATIONS = "LCT_FMI2_OWN_DECLARATIONS"
-"""Preprocessor symbol that makes the wrapper include :data:`DECL_FILE` instead of the
-standard ``fmi2Functions.h``."""
 
 STEP_TOLERANCE = 1e-6
 """How far, in controller periods, a communication step may be from a whole number of
 periods (and a communication point from the FMU's time) and still be accepted."""
-
-DECLARATIONS = """\
-/* lct_fmi2_decl.h: the FMI 2.0 platform types and the functions a co-simulation FMU exports,
- * declared as the FMI 2.0 standard specifies them, for building this FMU without the
- * standard's headers (compile with -DLCT_FMI2_OWN_DECLARATIONS). An importing tool compiles
- * the sources against its own fmi2Functions.h instead; the declarations are the same.
- */
-#ifndef LCT_FMI2_DECL_H
-#define LCT_FMI2_DECL_H
-
-#include <stddef.h>
-
-#ifndef FMI2_Export
-#if defined(_WIN32)
-#define FMI2_Export __declspec(dllexport)
-#elif defined(__GNUC__)
-#define FMI2_Export __attribute__((visibility("default")))
-#else
-#define FMI2_Export
-#endif
-#endif
-
-#define fmi2TypesPlatform "default"
-#define fmi2Version "2.0"
-#define fmi2True 1
-#define fmi2False 0
-
-typedef void *fmi2Component;
-typedef void *fmi2ComponentEnvironment;
-typedef void *fmi2FMUstate;
-typedef unsigned int fmi2ValueReference;
-typedef double fmi2Real;
-typedef int fmi2Integer;
-typedef int fmi2Boolean;
-typedef char fmi2Char;
-typedef const fmi2Char *fmi2String;
-typedef char fmi2Byte;
-
-typedef enum {
-  fmi2OK, fmi2Warning, fmi2Discard, fmi2Error, fmi2Fatal, fmi2Pending
-} fmi2Status;
-typedef enum { fmi2ModelExchange, fmi2CoSimulation } fmi2Type;
-typedef enum {
-  fmi2DoStepStatus, fmi2PendingStatus, fmi2LastSuccessfulTime, fmi2Terminated
-} fmi2StatusKind;
-
-typedef void (*fmi2CallbackLogger)(fmi2ComponentEnvironment, fmi2String, fmi2Status,
-                                   fmi2String, fmi2String, ...);
-typedef void *(*fmi2CallbackAllocateMemory)(size_t, size_t);
-typedef void (*fmi2CallbackFreeMemory)(void *);
-typedef void (*fmi2StepFinished)(fmi2ComponentEnvironment, fmi2Status);
-
-typedef struct {
-  fmi2CallbackLogger logger;
-  fmi2CallbackAllocateMemory allocateMemory;
-  fmi2CallbackFreeMemory freeMemory;
-  fmi2StepFinished stepFinished;
-  fmi2ComponentEnvironment componentEnvironment;
-} fmi2CallbackFunctions;
-
-FMI2_Export const char *fmi2GetTypesPlatform(void);
-FMI2_Export const char *fmi2GetVersion(void);
-FMI2_Export fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn,
-                                           size_t nCategories, const fmi2String categories[]);
-FMI2_Export fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType,
-                                          fmi2String fmuGUID, fmi2String fmuResourceLocation,
-                                          const fmi2CallbackFunctions *functions,
-                                          fmi2Boolean visible, fmi2Boolean loggingOn);
-FMI2_Export void fmi2FreeInstance(fmi2Component c);
-FMI2_Export fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined,
-                                           fmi2Real tolerance, fmi2Real startTime,
-                                           fmi2Boolean stopTimeDefined, fmi2Real stopTime);
-FMI2_Export fmi2Status fmi2EnterInitializationMode(fmi2Component c);
-FMI2_Export fmi2Status fmi2ExitInitializationMode(fmi2Component c);
-FMI2_Export fmi2Status fmi2Terminate(fmi2Component c);
-FMI2_Export fmi2Status fmi2Reset(fmi2Component c);
-FMI2_Export fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                                   fmi2Real value[]);
-FMI2_Export fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[],
-                                      size_t nvr, fmi2Integer value[]);
-FMI2_Export fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[],
-                                      size_t nvr, fmi2Boolean value[]);
-FMI2_Export fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[],
-                                     size_t nvr, fmi2String value[]);
-FMI2_Export fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                                   const fmi2Real value[]);
-FMI2_Export fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[],
-                                      size_t nvr, const fmi2Integer value[]);
-FMI2_Export fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[],
-                                      size_t nvr, const fmi2Boolean value[]);
-FMI2_Export fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[],
-                                     size_t nvr, const fmi2String value[]);
-FMI2_Export fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate);
-FMI2_Export fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate);
-FMI2_Export fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate);
-FMI2_Export fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate,
-                                                  size_t *size);
-FMI2_Export fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate,
-                                             fmi2Byte serializedState[], size_t size);
-FMI2_Export fmi2Status fmi2DeSerializeFMUstate(fmi2Component c,
-                                               const fmi2Byte serializedState[], size_t size,
-                                               fmi2FMUstate *FMUstate);
-FMI2_Export fmi2Status fmi2GetDirectionalDerivative(
-    fmi2Component c, const fmi2ValueReference vUnknown_ref[], size_t nUnknown,
-    const fmi2ValueReference vKnown_ref[], size_t nKnown, const fmi2Real dvKnown[],
-    fmi2Real dvUnknown[]);
-FMI2_Export fmi2Status fmi2SetRealInputDerivatives(fmi2Component c,
-                                                   const fmi2ValueReference vr[], size_t nvr,
-                                                   const fmi2Integer order[],
-                                                   const fmi2Real value[]);
-FMI2_Export fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c,
-                                                    const fmi2ValueReference vr[], size_t nvr,
-                                                    const fmi2Integer order[],
-                                                    fmi2Real value[]);
-FMI2_Export fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
-                                  fmi2Real communicationStepSize,
-                                  fmi2Boolean noSetFMUStatePriorToCurrentPoint);
-FMI2_Export fmi2Status fmi2CancelStep(fmi2Component c);
-FMI2_Export fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s,
-                                     fmi2Status *value);
-FMI2_Export fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s,
-                                         fmi2Real *value);
-FMI2_Export fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s,
-                                            fmi2Integer *value);
-FMI2_Export fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s,
-                                            fmi2Boolean *value);
-FMI2_Export fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s,
-                                           fmi2String *value);
-
-#endif
-"""
 
 WRAPPER = """\
 /* lct_fmi2.c: FMI 2.0 co-simulation interface of the generated controller step ({prefix}.c).
