@@ -400,7 +400,9 @@ Inputs: `theta_A` (rad), `omega_A` (rad/s), `theta_m` (rad), `ref` (rad). Output
 
 - The controller ticks at the start time and every period after it. At a tick, `u_c` is the
   command computed from the inputs set at that tick (it depends directly on {deps}): set the
-  inputs, then read `u_c`, then call `fmi2DoStep`.
+  inputs, then read `u_c`, then call `fmi2DoStep`. A master that reads `u_c` after a step
+  and before it sets the new inputs (as `fmpy.simulate_fmu` does) reads the command of the
+  new tick on the previous inputs.
 - `fmi2DoStep(t, h)` runs the ticks in [t, t + h) on the inputs last set, held. `h` must be a
   whole number of periods (within {tol:g} of a period) and `t` the FMU's time; otherwise it
   returns `fmi2Error` and logs why (category `logStatusError`).

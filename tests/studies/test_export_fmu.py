@@ -264,3 +264,25 @@ def test_cli_export_mat_writes_only_its_out(tmp_path, monkeypatch, capsys):
     assert '"Ts": 0.002' in capsys.readouterr().out
     assert float(scipy.io.loadmat(tmp_path / "m" / "k.mat")["Ts"][0, 0]) == 0.002
     assert cli_main.main(["export-mat", "--rate", "300", "--out", "k.mat"]) == 2
+
+
+def test_two_instances_in_one_process_are_independent(fmpy, exported):
+    """Two instances of the same binary, stepped in turn on different inputs, each give the
+    Python controller's commands on their own inputs (the wrapper keeps no globals)."""
+    res, rows, u_py, f = exported
+    rows = rows[:1500]
+    other = rows.copy()
+    other[:, 3] = np.deg2rad(2.0)  # a 2 deg reference instead
+    unz = Path(fmpy.extract(str(res.path)))
+    a, b = _slave(fmpy, res.path, unz), _slave(fmpy, res.path, unz)
+    ua, ub = [], []
+    for k in range(len(rows)):
+        for fmu, row, us in ((a, rows[k], ua), (b, other[k], ub)):
+            fmu.setReal([0, 1, 2, 3], list(row))
+            us.append(fmu.getReal([4])[0])
+            fmu.doStep(k * DT, DT)
+    a.freeInstance()
+    b.freeInstance()
+    assert relative_error(np.array(ua), u_py[:1500]) <= 1e-12
+    assert relative_error(np.array(ub), _python(f, other)[0]) <= 1e-12
+    assert np.max(np.abs(np.array(ua) - np.array(ub))) > 1.0
