@@ -25,7 +25,8 @@ EXIT_UNSTABLE_DESIGN = 4
 EXIT_INFEASIBLE = 5
 """``tune``: no candidate satisfied the spec's hard constraints."""
 EXIT_REFUSED = 6
-"""``export-c``: the export was refused (an unstable discretisation at that rate)."""
+"""``export-c``, ``export-mat``, ``export-fmu``: the export was refused (unstable at that
+rate; ``export-fmu`` also without gcc or off x86-64 Linux)."""
 EXIT_INTERNAL = 70
 """An internal error (a bug): one line, and the traceback under ``--debug``."""
 EXIT_INTERRUPTED = 130
@@ -37,7 +38,7 @@ EXIT_CODES = {
     EXIT_DIVERGED: "simulate: a run diverged or its tracking loop is linearly unstable",
     EXIT_UNSTABLE_DESIGN: "synth: the controller does not stabilise the true plant",
     EXIT_INFEASIBLE: "tune: no point satisfies the hard constraints",
-    EXIT_REFUSED: "export-c: export refused (unstable at that rate)",
+    EXIT_REFUSED: "export-c/-mat/-fmu: export refused (unstable at that rate, or no gcc)",
     EXIT_INTERNAL: "internal error (a bug; --debug prints the traceback)",
     EXIT_INTERRUPTED: "interrupted; resume with the same command",
 }
