@@ -11,11 +11,9 @@ from functools import lru_cache
 
 import numpy as np
 
-from lct_opt.controllers import (
-    lqr_dob_gains,
-)
 from lct_opt.controllers.feedback import DiscreteController
 from lct_opt.controllers.gains import GainSet
+from lct_opt.controllers.lqr_dob import LqrDobGains, lqr_dob_gains
 from lct_opt.loop.structure import C_NAMES, CI, MAT_NAMES, N_PLANT, PLANT_CY, LoopStructure
 from lct_opt.model.params import ModelData, PlantParams
 from lct_opt.model.plant import RAD2DEG, build_plant
@@ -181,6 +179,34 @@ def loop_inputs(
     ValueError
         When the plant matrices do not fit ``structure.n_plant`` or ``dt``.
     """
+    Ad, Bu, Bw, Cy = _plant_matrices(structure, model, dt, true_plant, plant_mats)
+    fb = _feedback_matrices(structure, feedback)
+    lq = lqr_dob_gains(
+        model.plant, gains.Q, gains.R, dt * structure.sampling.every, gains.feedforward_gain
+    )
+    c = _scalar_params(model, gains, lq, step_deg, true_plant, smooth_eps)
+    mats = {"Ad": Ad, "Bu": Bu, "Bw": Bw, "Cy": Cy, **fb, "Agd": lq.Agd, "Bgd": lq.Bgd, "K1": lq.K1}
+    s0 = np.zeros(structure.n_state)
+    return LoopInputs(
+        mats,
+        c,
+        s0,
+        {"lqr_spectral_radius": lq.discrete_spectral_radius, "lqr_dc_ratio": lq.dc_ratio},
+    )
+
+
+def _plant_matrices(
+    structure: LoopStructure,
+    model: ModelData,
+    dt: float,
+    true_plant: PlantParams | None,
+    plant_mats: DiscretePlant | None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The simulated plant's (Ad, Bu, Bw, Cy) at step ``dt`` s, checked against ``structure``.
+
+    Without ``plant_mats`` the 7-state plant of ``true_plant`` (or the nominal one) is
+    discretised and measured through :data:`PLANT_CY`.
+    """
     if plant_mats is None:
         if structure.n_plant != N_PLANT:
             raise ValueError(
@@ -188,40 +214,58 @@ def loop_inputs(
                 "plant_mats=DiscretePlant(...) (or use a structure with n_plant = 7)"
             )
         Ad, Bu, Bw = _discrete_plant(true_plant or model.plant, dt)
-        Cy = PLANT_CY.copy()
-    else:
-        if plant_mats.n_states != structure.n_plant:
-            raise ValueError(
-                f"plant_mats has {plant_mats.n_states} states but the structure has "
-                f"n_plant = {structure.n_plant}: build the structure with "
-                f"LoopStructure.with_plant_states({plant_mats.n_states})"
-            )
-        if abs(plant_mats.dt - dt) > 1e-12 * dt:
-            raise ValueError(
-                f"plant_mats is discretised at {plant_mats.dt:g} s, the loop steps at {dt:g} s: "
-                "discretise the plant at the loop's step"
-            )
-        Ad, Bu, Bw, Cy = (
-            np.array(m, dtype=float)
-            for m in (plant_mats.Ad, plant_mats.Bu, plant_mats.Bw, plant_mats.Cy)
+        return Ad, Bu, Bw, PLANT_CY.copy()
+    if plant_mats.n_states != structure.n_plant:
+        raise ValueError(
+            f"plant_mats has {plant_mats.n_states} states but the structure has "
+            f"n_plant = {structure.n_plant}: build the structure with "
+            f"LoopStructure.with_plant_states({plant_mats.n_states})"
         )
+    if abs(plant_mats.dt - dt) > 1e-12 * dt:
+        raise ValueError(
+            f"plant_mats is discretised at {plant_mats.dt:g} s, the loop steps at {dt:g} s: "
+            "discretise the plant at the loop's step"
+        )
+    Ad, Bu, Bw, Cy = (
+        np.array(m, dtype=float)
+        for m in (plant_mats.Ad, plant_mats.Bu, plant_mats.Bw, plant_mats.Cy)
+    )
+    return Ad, Bu, Bw, Cy
+
+
+def _feedback_matrices(
+    structure: LoopStructure, feedback: DiscreteController | None
+) -> dict[str, np.ndarray]:
+    """The state-space feedback's AK, BK, CK, DK and pinv(CK); 1x1 zeros when it has none."""
+    if structure.feedback != "ss":
+        z = {n: np.zeros((1, 1)) for n in ("AK", "BK", "CK", "DK")}
+        return {**z, "CKpinv": np.zeros((1, 1))}
+    if feedback is None:
+        raise ValueError("this controller needs a state-space feedback (an H-inf controller)")
+    if feedback.order != structure.nk:
+        raise ValueError(f"feedback order {feedback.order} != structure order {structure.nk}")
+    return {
+        "AK": feedback.A,
+        "BK": feedback.B,
+        "CK": feedback.C,
+        "DK": feedback.D,
+        "CKpinv": np.linalg.pinv(feedback.C),
+    }
+
+
+def _scalar_params(
+    model: ModelData,
+    gains: GainSet,
+    lq: LqrDobGains,
+    step_deg: float,
+    true_plant: PlantParams | None,
+    smooth_eps: float,
+) -> np.ndarray:
+    """The scalar parameters in the order of :data:`C_NAMES` (units as in the gain set)."""
     nom = model.plant
-    if structure.feedback == "ss":
-        if feedback is None:
-            raise ValueError("this controller needs a state-space feedback (an H-inf controller)")
-        if feedback.order != structure.nk:
-            raise ValueError(f"feedback order {feedback.order} != structure order {structure.nk}")
-        AK, BK, CK, DK = feedback.A, feedback.B, feedback.C, feedback.D
-        CKpinv = np.linalg.pinv(CK)
-    else:
-        AK, BK, CK, DK = np.zeros((1, 1)), np.zeros((1, 1)), np.zeros((1, 1)), np.zeros((1, 1))
-        CKpinv = np.zeros((1, 1))
-    dt_c = dt * structure.sampling.every
-    lq = lqr_dob_gains(nom, gains.Q, gains.R, dt_c, gains.feedforward_gain)
-    K_p = model.K_p if gains.K_p is None else gains.K_p
     cvals = {
         "r": step_deg / RAD2DEG,
-        "K_p": K_p,
+        "K_p": model.K_p if gains.K_p is None else gains.K_p,
         "k_b": gains.k_b,
         "k_f": gains.k_f,
         "delta_h": gains.delta_h,
@@ -238,25 +282,4 @@ def loop_inputs(
         "K_RDC": nom.K_RDC,
         "N": nom.N,
     }
-    c = np.array([cvals[n] for n in C_NAMES], dtype=float)
-    mats = {
-        "Ad": Ad,
-        "Bu": Bu,
-        "Bw": Bw,
-        "Cy": Cy,
-        "AK": AK,
-        "BK": BK,
-        "CK": CK,
-        "DK": DK,
-        "CKpinv": CKpinv,
-        "Agd": lq.Agd,
-        "Bgd": lq.Bgd,
-        "K1": lq.K1,
-    }
-    s0 = np.zeros(structure.n_state)
-    return LoopInputs(
-        mats,
-        c,
-        s0,
-        {"lqr_spectral_radius": lq.discrete_spectral_radius, "lqr_dc_ratio": lq.dc_ratio},
-    )
+    return np.array([cvals[n] for n in C_NAMES], dtype=float)
