@@ -257,6 +257,40 @@ def load_tuning_spec(path: str | Path | None = None) -> TuningSpec:
     """Load and validate a tuning spec; errors name the file, the field and the fix."""
     p = DEFAULT_SPEC_FILE if path is None else resources.resolve(path, "tuning", "tuning spec")
     root = Fields(load_toml(p), p)
+    tune = _read_tune(root, p)
+    params = _read_params(root)
+    opt = _read_optimizer(root)
+    penalties = _read_penalties(root)
+    smp = read_sampling(root)
+    root.reject_unknown()
+    return TuningSpec(
+        tune.controller,
+        params,
+        tune.objective,
+        tune.train_seeds,
+        tune.heldout_seeds,
+        opt,
+        penalties,
+        smp,
+        tune.robust_spec,
+        p,
+        file_sha256(p),
+    )
+
+
+@dataclass(frozen=True)
+class _TuneTable:
+    """The ``[tune]`` table of a spec file (fields as in :class:`TuningSpec`)."""
+
+    controller: str
+    objective: str
+    train_seeds: tuple[int, ...]
+    heldout_seeds: tuple[int, ...]
+    robust_spec: Path | None
+
+
+def _read_tune(root: Fields, p: Path) -> _TuneTable:
+    """The ``[tune]`` table; a relative ``robust_spec`` is taken from the spec's folder ``p``."""
     tune = root.table("tune")
     controller = tune.string("controller", "hinf+lqrdob", CONTROLLER_NAMES)
     objective = tune.string("objective", "mean", OBJECTIVES)
@@ -275,37 +309,49 @@ def load_tuning_spec(path: str | Path | None = None) -> TuningSpec:
             "use disjoint seed sets",
         )
     tune.reject_unknown()
+    return _TuneTable(controller, objective, train, held, robust_path)
 
+
+def _read_params(root: Fields) -> tuple[ParamSpec, ...]:
+    """The ``[params.NAME]`` tables, in file order; at least one."""
     ptab = root.table("params")
     params = []
     for name in ptab.data:
         if name not in TUNABLE:
             raise ptab.error(name, "unknown parameter", f"use one of {', '.join(TUNABLE)}")
-        t = ptab.table(name)
-        scale = t.string("scale", "log" if name in POSITIVE else "linear", ("log", "linear"))
-        lo = t.number("lower", unit=UNITS[name])
-        hi = t.number("upper", unit=UNITS[name])
-        if hi <= lo:
-            raise t.error(
-                "upper",
-                f"bounds reversed or empty: lower = {lo}, upper = {hi}",
-                "make lower < upper",
-            )
-        if name in POSITIVE and lo <= 0:
-            what = "a negative time constant" if name == "lam" else "a non-positive value"
-            raise t.error(
-                "lower", f"{lo} allows {what} for {name} ({UNITS[name]})", "give a lower bound > 0"
-            )
-        if name == "delta_h" and lo < 0:
-            raise t.error("lower", f"{lo} deg is negative", "give a lower bound >= 0 deg")
-        if scale == "log" and lo <= 0:
-            raise t.error("scale", "log scale needs lower > 0", 'use scale = "linear"')
-        t.reject_unknown()
-        params.append(ParamSpec(name, lo, hi, scale))
+        params.append(_read_param(ptab.table(name), name))
     ptab.reject_unknown()
     if not params:
         raise ptab.error("<table>", "no parameters to tune", "add at least one [params.NAME]")
+    return tuple(params)
 
+
+def _read_param(t: Fields, name: str) -> ParamSpec:
+    """One ``[params.NAME]`` table: bounds in the parameter's unit and the scale."""
+    scale = t.string("scale", "log" if name in POSITIVE else "linear", ("log", "linear"))
+    lo = t.number("lower", unit=UNITS[name])
+    hi = t.number("upper", unit=UNITS[name])
+    if hi <= lo:
+        raise t.error(
+            "upper",
+            f"bounds reversed or empty: lower = {lo}, upper = {hi}",
+            "make lower < upper",
+        )
+    if name in POSITIVE and lo <= 0:
+        what = "a negative time constant" if name == "lam" else "a non-positive value"
+        raise t.error(
+            "lower", f"{lo} allows {what} for {name} ({UNITS[name]})", "give a lower bound > 0"
+        )
+    if name == "delta_h" and lo < 0:
+        raise t.error("lower", f"{lo} deg is negative", "give a lower bound >= 0 deg")
+    if scale == "log" and lo <= 0:
+        raise t.error("scale", "log scale needs lower > 0", 'use scale = "linear"')
+    t.reject_unknown()
+    return ParamSpec(name, lo, hi, scale)
+
+
+def _read_optimizer(root: Fields) -> OptimizerSpec:
+    """The optional ``[optimizer]`` table (defaults of :class:`OptimizerSpec`)."""
     otab = root.table("optimizer", required=False)
     opt = OptimizerSpec(
         method=otab.string("method", "two-stage", OPTIMIZERS),
@@ -320,6 +366,11 @@ def load_tuning_spec(path: str | Path | None = None) -> TuningSpec:
         seed=otab.integer("seed", 1),
     )
     otab.reject_unknown()
+    return opt
+
+
+def _read_penalties(root: Fields) -> Penalties:
+    """The optional ``[penalties]`` table, arcsec per unit of each penalised quantity."""
     pen = root.table("penalties", required=False)
     penalties = Penalties(
         peak_u=pen.number("peak_u", 0.0, nonneg=True, unit="arcsec/V"),
@@ -327,18 +378,4 @@ def load_tuning_spec(path: str | Path | None = None) -> TuningSpec:
         settling=pen.number("settling", 0.0, nonneg=True, unit="arcsec/s"),
     )
     pen.reject_unknown()
-    smp = read_sampling(root)
-    root.reject_unknown()
-    return TuningSpec(
-        controller,
-        tuple(params),
-        objective,
-        train,
-        held,
-        opt,
-        penalties,
-        smp,
-        robust_path,
-        p,
-        file_sha256(p),
-    )
+    return penalties
