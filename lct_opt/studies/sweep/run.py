@@ -10,7 +10,7 @@ import json
 import os
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from lct_opt.controllers.parameters import UNITS
@@ -127,9 +127,47 @@ def run_sweep(
     t0 = time.perf_counter()
     model = load_model(spec.model_file) if spec.model_file is not None else load_model()
     planned = plan_cells(spec, model)
+    results, todo = _scan_cache(planned, cache)
+    kind = executor.kind if executor is not None else options.executor.kind
+    workers = 1 if kind == "serial" else options.executor.n_workers
+    batches = make_batches(todo, model, options.batch_runs, workers)
+    tally = _Tally(
+        n_total=len(planned),
+        n_cached=sum(1 for p in planned if p.key in results),
+        batches_total=len(batches),
+        runs_todo=sum(len(p.cell.seeds) for p in todo),
+        progress=progress,
+    )
+    tally.report(0)
+    if batches:
+        if options.warm_up:
+            _warm_up([b for b, _ in batches], spec.base)
+            tally.t_start = time.perf_counter()  # the ETA counts simulation, not compilation
+        own = executor is None
+        ex = executor if executor is not None else make_executor(options.executor)
+        try:
+            _run_batches(ex, batches, cache, results, _multiplicity(planned), tally)
+        finally:
+            if own:
+                ex.close()
+    cells = [_cell_result(p, results[p.key]) for p in planned]
+    doc = results_document(spec, model, planned, cells)
+    doc.write(out / "results.json")
+    stats = tally.stats(options.batch_runs, kind, workers, time.perf_counter() - t0)
+    atomic_write_json(out / "run.json", {"stats": asdict(stats), "pid": os.getpid()})
+    return SweepResult(spec, tuple(cells), doc, stats, out)
+
+
+def _multiplicity(planned: Sequence[_Planned]) -> dict[str, int]:
+    """How many planned cells share each cache key (one computation serves them all)."""
     multiplicity: dict[str, int] = {}
     for p in planned:
         multiplicity[p.key] = multiplicity.get(p.key, 0) + 1
+    return multiplicity
+
+
+def _scan_cache(planned: Sequence[_Planned], cache: Path) -> tuple[dict[str, dict], list[_Planned]]:
+    """The cached results by key, and the cells still to compute (one per key, plan order)."""
     results: dict[str, dict] = {}
     todo: list[_Planned] = []
     seen: set[str] = set()
@@ -142,78 +180,100 @@ def run_sweep(
             seen.add(p.key)
         else:
             results[p.key] = r
-    n_total = len(planned)
-    n_cached = sum(1 for p in planned if p.key in results)
-    kind = executor.kind if executor is not None else options.executor.kind
-    workers = 1 if kind == "serial" else options.executor.n_workers
-    batches = make_batches(todo, model, options.batch_runs, workers)
-    runs_todo = sum(len(p.cell.seeds) for p in todo)
-    n_computed = 0
-    runs_done = 0
-    compute_s = 0.0
-    cpu_s = 0.0
-    t_start = [time.perf_counter()]
+    return results, todo
 
-    def report(done_batches: int) -> None:
-        if progress is None:
+
+@dataclass
+class _Tally:
+    """The running counts of one :func:`run_sweep` call, and its progress callback.
+
+    Attributes
+    ----------
+    n_total, n_cached : int
+        Planned cells, and those read from the cache.
+    batches_total : int
+    runs_todo : int
+        Closed-loop runs to compute.
+    progress : callable or None
+    n_computed, runs_done : int
+        Cells and runs computed so far.
+    compute_s, cpu_s : float
+        Sums over returned tasks of the workers' wall and CPU time, s.
+    t_start : float
+        ``time.perf_counter()`` when the simulation started, s (for the ETA).
+    """
+
+    n_total: int
+    n_cached: int
+    batches_total: int
+    runs_todo: int
+    progress: Callable[[SweepProgress], None] | None
+    n_computed: int = 0
+    runs_done: int = 0
+    compute_s: float = 0.0
+    cpu_s: float = 0.0
+    t_start: float = field(default_factory=time.perf_counter)
+
+    def stats(self, batch_runs: int, executor: str, workers: int, wall_s: float) -> SweepStats:
+        """The finished call's :class:`SweepStats` (``wall_s``: its wall time, s)."""
+        return SweepStats(
+            cells_total=self.n_total,
+            cells_cached=self.n_cached,
+            cells_computed=self.n_computed,
+            runs_computed=self.runs_done,
+            batches=self.batches_total,
+            batch_runs=batch_runs,
+            executor=executor,
+            workers=workers,
+            wall_s=wall_s,
+            compute_s=self.compute_s,
+            cpu_s=self.cpu_s,
+        )
+
+    def report(self, done_batches: int) -> None:
+        """Call the progress callback, if any, with the counts after ``done_batches`` tasks."""
+        if self.progress is None:
             return
-        el = time.perf_counter() - t_start[0]
-        eta = None if runs_done == 0 else el / runs_done * (runs_todo - runs_done)
-        progress(
+        el = time.perf_counter() - self.t_start
+        eta = (
+            None if self.runs_done == 0 else el / self.runs_done * (self.runs_todo - self.runs_done)
+        )
+        self.progress(
             SweepProgress(
-                n_cached + n_computed,
-                n_total,
-                n_cached,
-                n_computed,
+                self.n_cached + self.n_computed,
+                self.n_total,
+                self.n_cached,
+                self.n_computed,
                 done_batches,
-                len(batches),
+                self.batches_total,
                 el,
                 eta,
             )
         )
 
-    report(0)
-    if batches:
-        if options.warm_up:
-            _warm_up([b for b, _ in batches], spec.base)
-            t_start[0] = time.perf_counter()  # the ETA counts simulation, not compilation
-        own = executor is None
-        ex = executor if executor is not None else make_executor(options.executor)
-        try:
-            for i, outcome in enumerate(ex.imap(run_batch, [b for b, _ in batches])):
-                chunk = batches[i][1]
-                for p, r in zip(chunk, outcome.results, strict=True):
-                    atomic_write_json(
-                        cache / f"{p.key}.json",
-                        {"key": p.key, "definition": p.definition, "result": r},
-                    )
-                    results[p.key] = r
-                    n_computed += multiplicity[p.key]
-                    runs_done += len(p.cell.seeds)
-                compute_s += outcome.compute_s
-                cpu_s += outcome.cpu_s
-                report(i + 1)
-        finally:
-            if own:
-                ex.close()
-    cells = [_cell_result(p, results[p.key]) for p in planned]
-    doc = results_document(spec, model, planned, cells)
-    doc.write(out / "results.json")
-    stats = SweepStats(
-        cells_total=n_total,
-        cells_cached=n_cached,
-        cells_computed=n_computed,
-        runs_computed=runs_done,
-        batches=len(batches),
-        batch_runs=options.batch_runs,
-        executor=kind,
-        workers=workers,
-        wall_s=time.perf_counter() - t0,
-        compute_s=compute_s,
-        cpu_s=cpu_s,
-    )
-    atomic_write_json(out / "run.json", {"stats": asdict(stats), "pid": os.getpid()})
-    return SweepResult(spec, tuple(cells), doc, stats, out)
+
+def _run_batches(
+    ex: Executor,
+    batches: Sequence[tuple[BatchTask, list[_Planned]]],
+    cache: Path,
+    results: dict[str, dict],
+    multiplicity: dict[str, int],
+    tally: _Tally,
+) -> None:
+    """Run ``batches`` on ``ex``; cache and record each cell as its task returns."""
+    for i, outcome in enumerate(ex.imap(run_batch, [b for b, _ in batches])):
+        chunk = batches[i][1]
+        for p, r in zip(chunk, outcome.results, strict=True):
+            atomic_write_json(
+                cache / f"{p.key}.json",
+                {"key": p.key, "definition": p.definition, "result": r},
+            )
+            results[p.key] = r
+            tally.n_computed += multiplicity[p.key]
+            tally.runs_done += len(p.cell.seeds)
+        tally.compute_s += outcome.compute_s
+        tally.cpu_s += outcome.cpu_s
+        tally.report(i + 1)
 
 
 def _warm_up(tasks: Sequence[BatchTask], base: Scenario) -> None:
