@@ -7,17 +7,22 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from lct_opt.controllers.catalog import CONTROLLER_NAMES
 from lct_opt.parallel.executors import ExecutorOptions
-from lct_opt.tuning.sources import load_gain_sources
+from lct_opt.tuning.sources import GainSource, load_gain_sources
+
+if TYPE_CHECKING:
+    from lct_opt.analysis.robust_spec import RobustSpec
+    from lct_opt.model.params import ModelData
 
 # ------------------------------------------------------------------------------ results
 
 
 def write_analysis_results(
     out_dir: str | Path,
-    model,
+    model: ModelData,
     *,
     seeds: int = 64,
     gains: Sequence[str | Path] = (),
@@ -59,20 +64,34 @@ def write_analysis_results(
     -------
     list of Path
     """
-    from lct_opt.analysis.frequency import analyze_controller
-    from lct_opt.analysis.robust import run_robust
     from lct_opt.analysis.robust_spec import load_robust_spec
-    from lct_opt.analysis.validation import compare_grid
-    from lct_opt.io.atomic import atomic_write_json, atomic_write_text
-    from lct_opt.model.scenario import list_scenarios, load_scenario
-    from lct_opt.report.frequency import write_frequency_report
-    from lct_opt.report.robust import write_robust_report
-    from lct_opt.report.stationary import comparison_tables
 
     out = Path(out_dir)
     opts = executor or ExecutorOptions(kind="serial")
     defaults = load_gain_sources(model, None, None, hinf)
-    files: list[Path] = []
+    files = _write_stationary(out / "stationary", model, defaults, seeds, opts)
+    files += _write_frequency(out / "frequency", model, defaults)
+    rspec = load_robust_spec(spec)
+    sources = (
+        list(defaults)
+        if rspec.controllers == tuple(CONTROLLER_NAMES)
+        else [s for s in defaults if s.setup.name in rspec.controllers]
+    )
+    for g in gains:
+        ctrls = None if str(g).endswith(".json") else rspec.controllers
+        sources += load_gain_sources(model, g, ctrls, hinf, force)
+    files += _write_robust(out / "robust", model, rspec, sources, n_samples, opts)
+    return files
+
+
+def _write_stationary(
+    out: Path, model: ModelData, defaults: Sequence[GainSource], seeds: int, opts: ExecutorOptions
+) -> list[Path]:
+    """(a): exact stationary RMS against the simulator, seeds ``0..seeds-1``, in ``out``."""
+    from lct_opt.analysis.validation import compare_grid
+    from lct_opt.io.atomic import atomic_write_text
+    from lct_opt.model.scenario import list_scenarios, load_scenario
+    from lct_opt.report.stationary import comparison_tables
 
     cells = compare_grid(
         [s.setup for s in defaults],
@@ -83,7 +102,15 @@ def write_analysis_results(
         executor=opts,
     )
     csv_text, md = comparison_tables(cells)
-    intro = (
+    return [
+        atomic_write_text(out / "exact_vs_simulated.csv", csv_text),
+        atomic_write_text(out / "exact_vs_simulated.md", _stationary_intro(seeds) + md),
+    ]
+
+
+def _stationary_intro(seeds: int) -> str:
+    """The Markdown introduction of the exact-against-simulated table."""
+    return (
         "# Exact stationary RMS against the simulator\n\n"
         f'Default gains; simulated with gust_scaling = "expected", seeds 0..{seeds - 1}, '
         "window as in each scenario. *exact*: bias and std of the linear fine-tracking loop "
@@ -100,28 +127,37 @@ def write_analysis_results(
         "40 s H-inf+LQR-DOB agrees with the exact figure "
         "(tests/test_stationary.py::test_hinf_dob_agrees_once_its_13hz_mode_has_settled).\n\n"
     )
-    files.append(atomic_write_text(out / "stationary" / "exact_vs_simulated.csv", csv_text))
-    files.append(atomic_write_text(out / "stationary" / "exact_vs_simulated.md", intro + md))
+
+
+def _write_frequency(out: Path, model: ModelData, defaults: Sequence[GainSource]) -> list[Path]:
+    """(b): the Bode figure of S, T and T_d -> e, and the margins table, in ``out``."""
+    from lct_opt.analysis.frequency import analyze_controller
+    from lct_opt.io.atomic import atomic_write_json
+    from lct_opt.report.frequency import write_frequency_report
 
     analyses = [analyze_controller(s.setup, model, label=s.setup.name) for s in defaults]
-    files += write_frequency_report(analyses, out / "frequency")
-    files.append(
-        atomic_write_json(out / "frequency" / "margins.json", [a.summary() for a in analyses])
-    )
+    files = write_frequency_report(analyses, out)
+    files.append(atomic_write_json(out / "margins.json", [a.summary() for a in analyses]))
+    return files
 
-    rspec = load_robust_spec(spec)
-    sources = (
-        list(defaults)
-        if rspec.controllers == tuple(CONTROLLER_NAMES)
-        else [s for s in defaults if s.setup.name in rspec.controllers]
-    )
-    for g in gains:
-        ctrls = None if str(g).endswith(".json") else rspec.controllers
-        sources += load_gain_sources(model, g, ctrls, hinf, force)
+
+def _write_robust(
+    out: Path,
+    model: ModelData,
+    rspec: RobustSpec,
+    sources: Sequence[GainSource],
+    n_samples: int | None,
+    opts: ExecutorOptions,
+) -> list[Path]:
+    """(c): the plant Monte Carlo of each gain source, in ``out``."""
+    from lct_opt.analysis.robust import run_robust
+    from lct_opt.io.atomic import atomic_write_json
+    from lct_opt.report.robust import write_robust_report
+
     results = [
         run_robust(s.setup, model, rspec, label=s.label, n_samples=n_samples, executor=opts)
         for s in sources
     ]
-    files += write_robust_report(results, out / "robust")
-    files.append(atomic_write_json(out / "robust" / "robust.json", [r.to_dict() for r in results]))
+    files = write_robust_report(results, out)
+    files.append(atomic_write_json(out / "robust.json", [r.to_dict() for r in results]))
     return files
