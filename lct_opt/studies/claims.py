@@ -14,8 +14,6 @@ from lct_opt.model.paper import FAILING_CASES as PAPER_FAILS
 from lct_opt.model.params import ModelData
 from lct_opt.studies.compare import ComparisonResult
 
-"""Cases where the paper's H-inf+LQR-DOB exceeds 3 arcsec (seed §4.2)."""
-
 
 @dataclass(frozen=True)
 class ClaimVerdict:
@@ -40,8 +38,6 @@ class ClaimVerdict:
 
 def hinf_context(model: ModelData, hinf=None) -> str:
     """Why the paper's H-inf loop is weaker than P here: its gains beside K_p."""
-    import numpy as np
-
     from lct_opt.loop.setup import load_hinf
 
     K = load_hinf(hinf)
@@ -61,109 +57,138 @@ def hinf_context(model: ModelData, hinf=None) -> str:
 def judge_claims(cmp: ComparisonResult, hinf_context: str = "") -> list[ClaimVerdict]:
     """Verdicts, with numbers, on the claims listed in the model spec (seed §4.2).
 
-    ``hinf_context`` (see :func:`hinf_context`) is added where an H-inf claim fails.
+    ``hinf_context`` (see :func:`hinf_context`) is added where an H-inf claim fails. A claim
+    about a controller (or a case) the comparison does not hold is left out.
     """
-    S = cmp.scenarios
-    m = cmp.mean
-    out: list[ClaimVerdict] = []
-
-    def fmt(pairs: list[tuple[str, float]], unit: str = '"') -> str:
-        return ", ".join(f"{s} {v:.3g}{unit}" for s, v in pairs)
-
-    def has(*ctrls: str) -> bool:
-        return all(c in cmp.controllers for c in ctrls)
-
-    if has("p"):
-        vals = [(s, m(s, "p")) for s in S]
-        bad = [(s, v) for s, v in vals if not v > REQUIREMENT_ARCSEC]
-        out.append(
-            ClaimVerdict(
-                "P exceeds 3 arcsec RMS in all nine cases (seed §4.2, Table 4)",
-                not bad,
-                f"P RMS: {fmt(vals)}",
-                ""
-                if not bad
-                else f'P already meets 3" at {fmt(bad)}: the mean-wind bias '
-                "K_p-limited offset and the gusts are smaller on this model than the paper's",
-            )
-        )
-    if has("p", "hinf+lqrdob"):
-        red = [(s, cmp.reduction_vs_p(s, "hinf+lqrdob")) for s in S]
-        bad = [(s, r) for s, r in red if not r > CLAIMED_REDUCTION_PCT]
-        out.append(
-            ClaimVerdict(
-                "H-inf+LQR-DOB cuts RMS by over 90 % relative to P in all cases (seed §4.2)",
-                not bad,
-                f"reduction: {fmt(red, ' %')}",
-                "" if not bad else f"below 90 % at {fmt(bad, ' %')}",
-            )
-        )
-        if "v10-a2" in S:
-            r = cmp.reduction_vs_p("v10-a2", "hinf+lqrdob")
-            out.append(
-                ClaimVerdict(
-                    "At 10 m/s mean, 2 m/s gust the reduction exceeds 92 % (seed §4.2)",
-                    r > 92.0,
-                    f"reduction at v10-a2: {r:.2f} %",
-                    "" if r > 92.0 else "the reduction at the mildest wind is smaller",
-                )
-            )
-    if has("hinf+lqrdob"):
-        vals = [(s, m(s, "hinf+lqrdob")) for s in S]
-        expect = {s: s not in PAPER_FAILS for s in S}
-        wrong = [(s, v) for s, v in vals if (v < REQUIREMENT_ARCSEC) != expect[s]]
-        out.append(
-            ClaimVerdict(
-                "H-inf+LQR-DOB meets 3 arcsec except at (15, 10), (20, 6) and (20, 10) (seed §4.2)",
-                not wrong,
-                f"H-inf+LQR-DOB RMS: {fmt(vals)}",
-                ""
-                if not wrong
-                else "pass/fail differs from the paper at "
-                + fmt(wrong)
-                + " (the paper's pattern follows from its wind-to-torque factor; "
-                "see `lct-opt calibrate`)",
-            )
-        )
-    pairs = [
-        ("p+lqrdob", "hinf", "P+LQR-DOB beats H-inf alone (seed §4.2)"),
-        ("hinf", "p", "H-inf beats P (seed §4.2)"),
-        ("hinf+lqrdob", "p+lqrdob", "H-inf+LQR-DOB beats P+LQR-DOB (seed §4.2)"),
+    verdicts = [
+        _p_exceeds_requirement(cmp),
+        _dob_cpc_reduction(cmp),
+        _dob_cpc_reduction_mildest_wind(cmp),
+        _dob_cpc_meets_requirement(cmp),
+        *(_beats(cmp, better, worse, text, hinf_context) for better, worse, text in _RANKING),
+        _error_grows_with_wind(cmp),
     ]
-    for better, worse, text in pairs:
-        if not has(better, worse):
-            continue
-        diff = [(s, m(s, better) - m(s, worse)) for s in S]
-        bad = [(s, d) for s, d in diff if not d < 0]
-        why = "" if not bad else f"{better} is not better at " + ", ".join(s for s, _ in bad)
-        if bad and "hinf" in better and hinf_context:
-            why += "; " + hinf_context
-        out.append(
-            ClaimVerdict(
-                text,
-                not bad,
-                "RMS difference (" + better + " minus " + worse + "): " + fmt(diff),
-                why,
-            )
-        )
-    if has("hinf+lqrdob"):
-        grid = _grid(cmp, "hinf+lqrdob")
-        if grid is not None:
-            mono_v = bool(np.all(np.diff(grid, axis=0) > 0))
-            mono_a = bool(np.all(np.diff(grid, axis=1) > 0))
-            out.append(
-                ClaimVerdict(
-                    "Error grows with mean speed and with gust amplitude (seed §4.2)",
-                    mono_v and mono_a,
-                    "H-inf+LQR-DOB grid (rows 10/15/20 m/s, cols 2/6/10 m/s):\n"
-                    + "\n".join("  " + " ".join(f"{x:8.3f}" for x in row) for row in grid),
-                    ""
-                    if mono_v and mono_a
-                    else ("not monotone in mean speed; " if not mono_v else "")
-                    + ("not monotone in gust amplitude" if not mono_a else ""),
-                )
-            )
-    return out
+    return [v for v in verdicts if v is not None]
+
+
+_RANKING = (
+    ("p+lqrdob", "hinf", "P+LQR-DOB beats H-inf alone (seed §4.2)"),
+    ("hinf", "p", "H-inf beats P (seed §4.2)"),
+    ("hinf+lqrdob", "p+lqrdob", "H-inf+LQR-DOB beats P+LQR-DOB (seed §4.2)"),
+)
+"""The paper's pairwise ranking claims: (better, worse, claim)."""
+
+
+def _fmt(pairs: list[tuple[str, float]], unit: str = '"') -> str:
+    return ", ".join(f"{s} {v:.3g}{unit}" for s, v in pairs)
+
+
+def _has(cmp: ComparisonResult, *ctrls: str) -> bool:
+    return all(c in cmp.controllers for c in ctrls)
+
+
+def _p_exceeds_requirement(cmp: ComparisonResult) -> ClaimVerdict | None:
+    """P exceeds the 3 arcsec requirement in every case."""
+    if not _has(cmp, "p"):
+        return None
+    vals = [(s, cmp.mean(s, "p")) for s in cmp.scenarios]
+    bad = [(s, v) for s, v in vals if not v > REQUIREMENT_ARCSEC]
+    return ClaimVerdict(
+        "P exceeds 3 arcsec RMS in all nine cases (seed §4.2, Table 4)",
+        not bad,
+        f"P RMS: {_fmt(vals)}",
+        ""
+        if not bad
+        else f'P already meets 3" at {_fmt(bad)}: the mean-wind bias '
+        "K_p-limited offset and the gusts are smaller on this model than the paper's",
+    )
+
+
+def _dob_cpc_reduction(cmp: ComparisonResult) -> ClaimVerdict | None:
+    """H-inf+LQR-DOB cuts the RMS by more than the claimed share relative to P, everywhere."""
+    if not _has(cmp, "p", "hinf+lqrdob"):
+        return None
+    red = [(s, cmp.reduction_vs_p(s, "hinf+lqrdob")) for s in cmp.scenarios]
+    bad = [(s, r) for s, r in red if not r > CLAIMED_REDUCTION_PCT]
+    return ClaimVerdict(
+        "H-inf+LQR-DOB cuts RMS by over 90 % relative to P in all cases (seed §4.2)",
+        not bad,
+        f"reduction: {_fmt(red, ' %')}",
+        "" if not bad else f"below 90 % at {_fmt(bad, ' %')}",
+    )
+
+
+def _dob_cpc_reduction_mildest_wind(cmp: ComparisonResult) -> ClaimVerdict | None:
+    """At the mildest wind (v10-a2) the reduction relative to P exceeds 92 %."""
+    if not _has(cmp, "p", "hinf+lqrdob") or "v10-a2" not in cmp.scenarios:
+        return None
+    r = cmp.reduction_vs_p("v10-a2", "hinf+lqrdob")
+    return ClaimVerdict(
+        "At 10 m/s mean, 2 m/s gust the reduction exceeds 92 % (seed §4.2)",
+        r > 92.0,
+        f"reduction at v10-a2: {r:.2f} %",
+        "" if r > 92.0 else "the reduction at the mildest wind is smaller",
+    )
+
+
+def _dob_cpc_meets_requirement(cmp: ComparisonResult) -> ClaimVerdict | None:
+    """H-inf+LQR-DOB meets 3 arcsec exactly where the paper says it does."""
+    if not _has(cmp, "hinf+lqrdob"):
+        return None
+    vals = [(s, cmp.mean(s, "hinf+lqrdob")) for s in cmp.scenarios]
+    expect = {s: s not in PAPER_FAILS for s in cmp.scenarios}
+    wrong = [(s, v) for s, v in vals if (v < REQUIREMENT_ARCSEC) != expect[s]]
+    return ClaimVerdict(
+        "H-inf+LQR-DOB meets 3 arcsec except at (15, 10), (20, 6) and (20, 10) (seed §4.2)",
+        not wrong,
+        f"H-inf+LQR-DOB RMS: {_fmt(vals)}",
+        ""
+        if not wrong
+        else "pass/fail differs from the paper at "
+        + _fmt(wrong)
+        + " (the paper's pattern follows from its wind-to-torque factor; "
+        "see `lct-opt calibrate`)",
+    )
+
+
+def _beats(
+    cmp: ComparisonResult, better: str, worse: str, text: str, hinf_context: str
+) -> ClaimVerdict | None:
+    """Controller ``better`` has the lower mean RMS than ``worse`` in every case."""
+    if not _has(cmp, better, worse):
+        return None
+    diff = [(s, cmp.mean(s, better) - cmp.mean(s, worse)) for s in cmp.scenarios]
+    bad = [(s, d) for s, d in diff if not d < 0]
+    why = "" if not bad else f"{better} is not better at " + ", ".join(s for s, _ in bad)
+    if bad and "hinf" in better and hinf_context:
+        why += "; " + hinf_context
+    return ClaimVerdict(
+        text,
+        not bad,
+        "RMS difference (" + better + " minus " + worse + "): " + _fmt(diff),
+        why,
+    )
+
+
+def _error_grows_with_wind(cmp: ComparisonResult) -> ClaimVerdict | None:
+    """H-inf+LQR-DOB's error grows with mean speed and with gust amplitude (3x3 grid)."""
+    if not _has(cmp, "hinf+lqrdob"):
+        return None
+    grid = _grid(cmp, "hinf+lqrdob")
+    if grid is None:
+        return None
+    mono_v = bool(np.all(np.diff(grid, axis=0) > 0))
+    mono_a = bool(np.all(np.diff(grid, axis=1) > 0))
+    return ClaimVerdict(
+        "Error grows with mean speed and with gust amplitude (seed §4.2)",
+        mono_v and mono_a,
+        "H-inf+LQR-DOB grid (rows 10/15/20 m/s, cols 2/6/10 m/s):\n"
+        + "\n".join("  " + " ".join(f"{x:8.3f}" for x in row) for row in grid),
+        ""
+        if mono_v and mono_a
+        else ("not monotone in mean speed; " if not mono_v else "")
+        + ("not monotone in gust amplitude" if not mono_a else ""),
+    )
 
 
 def _grid(cmp: ComparisonResult, ctrl: str) -> np.ndarray | None:
