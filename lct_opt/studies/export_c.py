@@ -13,6 +13,7 @@ import shutil
 import subprocess
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -248,16 +249,45 @@ def export_c(
     Refuses (ExportError) when the controller's own discrete dynamics or the nominal closed
     loop are unstable at that rate, naming which and by how much.
     """
-    from lct_opt import __version__
-
     out = Path(out)
-    smp = dataclasses.replace(setup.structure.sampling, every=1)
-    smp = Sampling.at_rate(
-        rate_hz, scenario.dt, smp.delay, smp.bits_A, smp.bits_m, smp.diff_velocity
-    )
-    setup = dataclasses.replace(setup, structure=setup.structure.with_sampling(smp))
+    setup = _at_rate(setup, scenario.dt, rate_hz)
+    smp = setup.structure.sampling
     dt_c = scenario.dt * smp.every
     inputs = setup.inputs(model, scenario)
+    rho_c, rho_l = _check_stable(setup, inputs, scenario.dt, rate_hz)
+    f = controller_function(setup, inputs, dt_c)
+    out.mkdir(parents=True, exist_ok=True)
+    gen = ca.CodeGenerator(f"{PREFIX}_core.c", {"with_header": True})
+    gen.add(f)
+    gen.generate(str(out) + "/")
+    fmt = _template_fields(f, setup, model, inputs, rate_hz, dt_c, gains_label)
+    files = [out / f"{PREFIX}_core.c", out / f"{PREFIX}_core.h"]
+    files.append(atomic_write_text(out / f"{PREFIX}.h", HEADER.format(**fmt)))
+    files.append(atomic_write_text(out / f"{PREFIX}.c", WRAPPER.format(**fmt)))
+    files.append(atomic_write_text(out / f"{PREFIX}_replay.c", DRIVER.format(**fmt)))
+    files.append(atomic_write_text(out / "README.md", README.format(**fmt)))
+    files += _write_replay_data(out, setup, inputs, model, scenario, record_seconds, seed)
+    n = fmt["n"]
+    return ExportResult(out, files, n, 8 * n, fmt["work_bytes"], rate_hz, rho_c, rho_l)
+
+
+def _at_rate(setup: ControllerSetup, dt: float, rate_hz: float) -> ControllerSetup:
+    """``setup`` with its controller at ``rate_hz`` on a plant of step ``dt`` s (sensors kept)."""
+    smp = dataclasses.replace(setup.structure.sampling, every=1)
+    smp = Sampling.at_rate(rate_hz, dt, smp.delay, smp.bits_A, smp.bits_m, smp.diff_velocity)
+    return dataclasses.replace(setup, structure=setup.structure.with_sampling(smp))
+
+
+def _check_stable(
+    setup: ControllerSetup, inputs: LoopInputs, dt: float, rate_hz: float
+) -> tuple[float, float]:
+    """The spectral radii of the discrete controller and of the nominal closed loop.
+
+    Raises
+    ------
+    ExportError
+        Either is >= 1 (names which, by how much, and what to change).
+    """
     rho_c = controller_spectral_radius(setup, inputs)
     if rho_c >= 1.0:
         raise ExportError(
@@ -265,24 +295,36 @@ def export_c(
             f"(spectral radius {rho_c:.6g} >= 1): raise the rate or retune (for LQR-DOB, a "
             "larger R slows its internal loop)"
         )
-    rho_l = linear_spectral_radius(setup.structure, inputs, scenario.dt)
+    rho_l = linear_spectral_radius(setup.structure, inputs, dt)
     if rho_l >= 1.0:
         raise ExportError(
             f"the nominal closed loop with the {setup.name} controller at {rate_hz:g} Hz is "
             f"unstable (spectral radius {rho_l:.6g} >= 1 over one controller period): raise "
             "the rate or retune the gains for it"
         )
-    f = controller_function(setup, inputs, dt_c)
-    out.mkdir(parents=True, exist_ok=True)
-    gen = ca.CodeGenerator(f"{PREFIX}_core.c", {"with_header": True})
-    gen.add(f)
-    gen.generate(str(out) + "/")
+    return rho_c, rho_l
+
+
+def _template_fields(
+    f: ca.Function,
+    setup: ControllerSetup,
+    model: ModelData,
+    inputs: LoopInputs,
+    rate_hz: float,
+    dt_c: float,
+    gains_label: str,
+) -> dict[str, Any]:
+    """The fields of the C and README templates: names, provenance, sizes (bytes)."""
+    from lct_opt import __version__
+
     n_arg, n_res, n_iw, n_w = f.sz_arg(), f.sz_res(), f.sz_iw(), f.sz_w()
     n = f.size1_in(0)
     omega_note = (
-        ", ignored: the rate is differenced from theta_A inside" if smp.diff_velocity else ""
+        ", ignored: the rate is differenced from theta_A inside"
+        if setup.structure.sampling.diff_velocity
+        else ""
     )
-    fmt = {
+    fmt: dict[str, Any] = {
         "prefix": PREFIX,
         "PREFIX": PREFIX.upper(),
         "guard": f"{PREFIX.upper()}_H",
@@ -303,19 +345,27 @@ def export_c(
     }
     work_bytes = 8 * (max(n_w, 1) + max(n_iw, 1) + n + 4) + 8 * (max(n_arg, 3) + max(n_res, 2))
     fmt.update(state_bytes=8 * n, work_bytes=work_bytes)
-    files = [out / f"{PREFIX}_core.c", out / f"{PREFIX}_core.h"]
-    files.append(atomic_write_text(out / f"{PREFIX}.h", HEADER.format(**fmt)))
-    files.append(atomic_write_text(out / f"{PREFIX}.c", WRAPPER.format(**fmt)))
-    files.append(atomic_write_text(out / f"{PREFIX}_replay.c", DRIVER.format(**fmt)))
-    files.append(atomic_write_text(out / "README.md", README.format(**fmt)))
+    return fmt
+
+
+def _write_replay_data(
+    out: Path,
+    setup: ControllerSetup,
+    inputs: LoopInputs,
+    model: ModelData,
+    scenario: Scenario,
+    record_seconds: float,
+    seed: int,
+) -> list[Path]:
+    """``inputs.csv`` (the measurements and the reference of a recorded run, rad and rad/s)
+    and ``expected_u.csv`` (the Python controller's commands, V) for the replay check."""
     meas, u = record_run(setup, inputs, model, scenario, record_seconds, seed)
     r = float(inputs.c[C_NAMES.index("r")])
     rows = ["theta_A,omega_A,theta_m,ref"] + [f"{a!r},{w!r},{m!r},{r!r}" for a, w, m in meas]
-    files.append(atomic_write_text(out / "inputs.csv", "\n".join(rows) + "\n"))
-    files.append(
-        atomic_write_text(out / "expected_u.csv", "\n".join(repr(float(x)) for x in u) + "\n")
-    )
-    return ExportResult(out, files, n, 8 * n, work_bytes, rate_hz, rho_c, rho_l)
+    return [
+        atomic_write_text(out / "inputs.csv", "\n".join(rows) + "\n"),
+        atomic_write_text(out / "expected_u.csv", "\n".join(repr(float(x)) for x in u) + "\n"),
+    ]
 
 
 def record_run(
