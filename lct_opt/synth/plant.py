@@ -19,6 +19,9 @@ from lct_opt.synth.weights import HinfWeights
 
 STATE_SCALINGS = ("system", "state", "none")
 
+ControllerMatrices = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+"""A controller's (A_K, B_K, C_K, D_K), shapes (n, n), (n, ny), (nu, n), (nu, ny)."""
+
 
 @dataclass(frozen=True)
 class PlantOptions:
@@ -148,7 +151,7 @@ class GeneralizedPlant:
 
     def unscale_controller(
         self, Ak: np.ndarray, Bk: np.ndarray, Ck: np.ndarray, Dk: np.ndarray
-    ) -> tuple[np.ndarray, ...]:
+    ) -> ControllerMatrices:
         """Controller from physical y to physical u: u = s_u K_s(e / s_e)."""
         return Ak, Bk / self.y_scale, Ck * self.u_scale, Dk * (self.u_scale / self.y_scale)
 

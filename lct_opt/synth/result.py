@@ -25,7 +25,7 @@ from lct_opt.synth.analysis import (
     loop_margins,
     series,
 )
-from lct_opt.synth.plant import GeneralizedPlant, mixed_sensitivity
+from lct_opt.synth.plant import ControllerMatrices, GeneralizedPlant, mixed_sensitivity
 from lct_opt.synth.weights import HinfWeights
 
 
@@ -229,21 +229,9 @@ def make_result(
     cond = dict(gp.conditioning)
     cond.update(conditioning)
     cond.update(controller_conditioning(Kp[0]))
-    gtrue = true_plant_generalized(gp)
-    stable_true, norm_true = True, math.nan
-    gm = pm = wc = math.nan
-    if gtrue is not None and gp.plant_true is not None:
-        clt = lft(gtrue.A, gtrue.B, gtrue.C, gtrue.D, *Kp, gtrue.nu, gtrue.ny)
-        stable_true = is_stable(clt.A)
-        norm_true = (
-            hinf_norm(clt.A, clt.B, clt.C, clt.D, rtol=1e-6).value if stable_true else math.inf
-        )
-        Ap, Bp, Cp = gp.plant_true
-        L = series(Ap, Bp, Cp, np.zeros((1, 1)), *Kp)
-        mg: Margins = loop_margins(L)
-        gm, pm, wc = mg.gain_margin, mg.phase_margin_deg, mg.crossover
+    true = _on_true_plant(gp, Kp)
     K = StateSpaceController(*Kp, source=f"synthesized ({method})")
-    if not stable_true:
+    if not true.stable:
         notes = (
             *notes,
             "the controller does NOT stabilize the unshifted plant (closed loop "
@@ -257,11 +245,11 @@ def make_result(
         peak_frequency=nr.peak_frequency,
         closed_loop_poles=poles,
         stable=stable,
-        stable_true_plant=stable_true,
-        hinf_norm_true_plant=norm_true,
-        gain_margin=gm,
-        phase_margin_deg=pm,
-        crossover=wc,
+        stable_true_plant=true.stable,
+        hinf_norm_true_plant=true.hinf_norm,
+        gain_margin=true.gain_margin,
+        phase_margin_deg=true.phase_margin_deg,
+        crossover=true.crossover,
         method=method,
         solve_time_s=float(solve_time_s),
         conditioning=cond,
@@ -269,6 +257,41 @@ def make_result(
         options=options,
         notes=notes,
     )
+
+
+@dataclass(frozen=True)
+class _TruePlantFigures:
+    """A controller on the unshifted plant (see :class:`HinfResult` for the meanings).
+
+    Attributes
+    ----------
+    stable : bool
+        True also when there is no unshifted plant to check.
+    hinf_norm : float
+        1; NaN without an unshifted plant, inf when unstable.
+    gain_margin, phase_margin_deg, crossover : float
+        Of L = K P: 1, deg, rad/s; NaN without an unshifted plant.
+    """
+
+    stable: bool = True
+    hinf_norm: float = math.nan
+    gain_margin: float = math.nan
+    phase_margin_deg: float = math.nan
+    crossover: float = math.nan
+
+
+def _on_true_plant(gp: GeneralizedPlant, K: ControllerMatrices) -> _TruePlantFigures:
+    """Stability, closed-loop norm and loop margins of the physical controller ``K`` on the
+    unshifted plant of ``gp`` (the defaults when ``gp`` has none)."""
+    gtrue = true_plant_generalized(gp)
+    if gtrue is None or gp.plant_true is None:
+        return _TruePlantFigures()
+    clt = lft(gtrue.A, gtrue.B, gtrue.C, gtrue.D, *K, gtrue.nu, gtrue.ny)
+    stable = is_stable(clt.A)
+    norm = hinf_norm(clt.A, clt.B, clt.C, clt.D, rtol=1e-6).value if stable else math.inf
+    Ap, Bp, Cp = gp.plant_true
+    mg: Margins = loop_margins(series(Ap, Bp, Cp, np.zeros((1, 1)), *K))
+    return _TruePlantFigures(stable, norm, mg.gain_margin, mg.phase_margin_deg, mg.crossover)
 
 
 def controller_conditioning(Ak: np.ndarray) -> dict[str, float]:
