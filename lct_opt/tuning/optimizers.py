@@ -13,6 +13,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -219,8 +220,6 @@ def _polish_ipopt(
     iteration); on exhausting the budget the best point seen is returned.
     """
     opt = spec.optimizer
-    cache: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
-    seen = {"n": 0, "best_f": np.inf, "best_x": x0.copy()}
     worst = spec.objective == "worst" and len(obj.scenarios) > 1
     if opt.polish_switch == "exact":
         # The switch time depends on delta_h (and the hysteresis) only: with the exact switch
@@ -231,35 +230,8 @@ def _polish_ipopt(
     else:
         free = np.ones(len(spec.params), dtype=bool)
         eps, rel = opt.smooth_eps, opt.smooth_rel
-    x_full = x0.copy()
-
-    def fun(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        key = v.tobytes()
-        if key not in cache:
-            if seen["n"] >= opt.ipopt_evals:
-                # Budget used: answer "cannot evaluate" at no cost, so IPOPT stops its line
-                # search; the best point seen is what the stage returns.
-                n_s = len(obj.scenarios)
-                return np.full(n_s, np.nan), np.zeros((n_s, int(free.sum())))
-            uc = x_full.copy()
-            uc[free] = np.clip(v, 0.0, 1.0)
-            F, J = obj.value_and_jacobian(uc, eps, rel)
-            J = J[:, free]
-            seen["n"] += 1
-            if not np.all(np.isfinite(F)):
-                F = np.full_like(F, np.nan)
-            else:
-                agg = float(np.max(F) if worst else np.mean(F))
-                if agg < seen["best_f"]:
-                    seen["best_f"], seen["best_x"] = agg, uc.copy()
-            cache.clear()
-            cache[key] = (F, J)
-            if progress:
-                progress({"stage": "ipopt", "grads": obj.n_grads, "smoothed": float(np.nanmean(F))})
-        return cache[key]
-
-    d, S = int(free.sum()), len(obj.scenarios)
-    if d == 0:
+    fun = _PolishObjective(obj, x0, free, eps, rel, opt.ipopt_evals, worst, progress)
+    if int(free.sum()) == 0:
         return x0, {
             "stage": "ipopt",
             "status": "nothing to polish",
@@ -267,51 +239,130 @@ def _polish_ipopt(
             "gradient_evaluations": 0,
             "smoothed_objective": float("nan"),
         }
-    v0 = x0[free]
-    cb = _VectorCallback("lct_tune_obj", fun, d, S)
-    u = ca.MX.sym("u", d)
-    F = cb(u)
-    ipopt_opts = {
-        "ipopt.print_level": 0,
-        "print_time": False,
-        "show_eval_warnings": False,
-        "ipopt.sb": "yes",
-        "ipopt.hessian_approximation": "limited-memory",
-        "ipopt.max_iter": opt.ipopt_iter,
-        "ipopt.tol": 1e-8,
-        "ipopt.acceptable_tol": 1e-5,
-    }
-    status, iters = "Solve_Succeeded", None
     try:
-        if worst:
-            t = ca.MX.sym("t")
-            nlp = {"x": ca.vertcat(u, t), "f": t, "g": F - t}
-            f0 = fun(v0)[0]
-            solver = ca.nlpsol("lct_polish", "ipopt", nlp, ipopt_opts)
-            solver(
-                x0=np.r_[v0, np.nanmax(f0)],
-                lbx=np.r_[np.zeros(d), -np.inf],
-                ubx=np.r_[np.ones(d), np.inf],
-                ubg=0.0,
-            )
-        else:
-            solver = ca.nlpsol("lct_polish", "ipopt", {"x": u, "f": ca.sum1(F) / S}, ipopt_opts)
-            solver(x0=v0, lbx=0.0, ubx=1.0)
-        stats = solver.stats()
-        status, iters = stats.get("return_status"), stats.get("iter_count")
+        status, iters = _run_ipopt(fun, x0[free], len(obj.scenarios), worst, opt.ipopt_iter)
     except RuntimeError as exc:
-        if seen["n"] < opt.ipopt_evals:
+        if fun.n < opt.ipopt_evals:
             raise
-        status = f"evaluation budget ({opt.ipopt_evals}) used: {type(exc).__name__}"
-    return seen["best_x"], {
+        status, iters = f"evaluation budget ({opt.ipopt_evals}) used: {type(exc).__name__}", None
+    return fun.best_x, {
         "stage": "ipopt",
         "switch": opt.polish_switch,
         "polished": [p.name for p, f in zip(spec.params, free, strict=True) if f],
         "status": status,
         "iterations": iters,
-        "gradient_evaluations": int(seen["n"]),
-        "smoothed_objective": float(seen["best_f"]),
+        "gradient_evaluations": int(fun.n),
+        "smoothed_objective": float(fun.best_f),
     }
+
+
+class _PolishObjective:
+    """The IPOPT stage's objective over the free unit-box coordinates.
+
+    Called with the free coordinates, it returns the per-scenario smoothed RMS (arcsec) and
+    its Jacobian; it keeps the last point (IPOPT asks for the value and the gradient apart),
+    counts evaluations against ``budget`` and remembers the best full point seen.
+
+    Attributes
+    ----------
+    n : int
+        Evaluations so far.
+    best_f : float
+        Best aggregate (mean, or max when ``worst``) smoothed objective seen, arcsec.
+    best_x : ndarray
+        The full unit-box point where it was seen.
+    """
+
+    def __init__(
+        self,
+        obj: TuningObjective,
+        x0: np.ndarray,
+        free: np.ndarray,
+        eps: float,
+        rel: float,
+        budget: int,
+        worst: bool,
+        progress: ProgressFn | None,
+    ) -> None:
+        self._obj, self._free, self._eps, self._rel = obj, free, eps, rel
+        self._budget, self._worst, self._progress = budget, worst, progress
+        self._x_full = x0.copy()
+        self._cache: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
+        self.n = 0
+        self.best_f = float(np.inf)
+        self.best_x = x0.copy()
+
+    def __call__(self, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        key = v.tobytes()
+        if key not in self._cache:
+            if self.n >= self._budget:
+                # Budget used: answer "cannot evaluate" at no cost, so IPOPT stops its line
+                # search; the best point seen is what the stage returns.
+                n_s = len(self._obj.scenarios)
+                return np.full(n_s, np.nan), np.zeros((n_s, int(self._free.sum())))
+            uc = self._x_full.copy()
+            uc[self._free] = np.clip(v, 0.0, 1.0)
+            F, J = self._obj.value_and_jacobian(uc, self._eps, self._rel)
+            J = J[:, self._free]
+            self.n += 1
+            if not np.all(np.isfinite(F)):
+                F = np.full_like(F, np.nan)
+            else:
+                agg = float(np.max(F) if self._worst else np.mean(F))
+                if agg < self.best_f:
+                    self.best_f, self.best_x = agg, uc.copy()
+            self._cache.clear()
+            self._cache[key] = (F, J)
+            if self._progress:
+                self._progress(
+                    {
+                        "stage": "ipopt",
+                        "grads": self._obj.n_grads,
+                        "smoothed": float(np.nanmean(F)),
+                    }
+                )
+        return self._cache[key]
+
+
+def _run_ipopt(
+    fun: _PolishObjective, v0: np.ndarray, n_scenarios: int, worst: bool, max_iter: int
+) -> tuple[str, int | None]:
+    """Minimise the mean (or, when ``worst``, the max) of ``fun`` over [0, 1]^d from ``v0``.
+
+    Returns IPOPT's return status and iteration count. The max is posed in epigraph form:
+    minimise t subject to F(u) <= t.
+    """
+    d = len(v0)
+    cb = _VectorCallback("lct_tune_obj", fun, d, n_scenarios)
+    u = ca.MX.sym("u", d)
+    F = cb(u)
+    ipopt_opts: dict[str, Any] = {
+        "ipopt.print_level": 0,
+        "print_time": False,
+        "show_eval_warnings": False,
+        "ipopt.sb": "yes",
+        "ipopt.hessian_approximation": "limited-memory",
+        "ipopt.max_iter": max_iter,
+        "ipopt.tol": 1e-8,
+        "ipopt.acceptable_tol": 1e-5,
+    }
+    if worst:
+        t = ca.MX.sym("t")
+        nlp = {"x": ca.vertcat(u, t), "f": t, "g": F - t}
+        f0 = fun(v0)[0]
+        solver = ca.nlpsol("lct_polish", "ipopt", nlp, ipopt_opts)
+        solver(
+            x0=np.r_[v0, np.nanmax(f0)],
+            lbx=np.r_[np.zeros(d), -np.inf],
+            ubx=np.r_[np.ones(d), np.inf],
+            ubg=0.0,
+        )
+    else:
+        nlp = {"x": u, "f": ca.sum1(F) / n_scenarios}
+        solver = ca.nlpsol("lct_polish", "ipopt", nlp, ipopt_opts)
+        solver(x0=v0, lbx=0.0, ubx=1.0)
+    stats = solver.stats()
+    return stats.get("return_status"), stats.get("iter_count")
 
 
 def run_key(spec: TuningSpec, obj: TuningObjective) -> str:
@@ -351,9 +402,44 @@ def tune(
     if not resume:
         ck.clear()
     state = ck.load() if resume else None
+    x_best, stages = _search(obj, ck, state, progress)
+    gains = obj.gains(x_best)
+    base = obj.base
+    names = [sc.name for sc in obj.scenarios]
+    tr, ftr = _per_seed(obj, gains, names)
+    btr, fb = _per_seed(obj, base, names)
+    ho, _ = _per_seed(heldout, gains, names)
+    bho, _ = _per_seed(heldout, base, names)
+    ck.clear()
+    return TuneResult(
+        gains,
+        names,
+        tr,
+        ho,
+        btr,
+        bho,
+        ftr,
+        fb,
+        spec.optimizer.method,
+        obj.n_evals,
+        obj.n_grads,
+        stages,
+        time.perf_counter() - t0,
+    )
+
+
+def _search(
+    obj: TuningObjective,
+    ck: Checkpoint,
+    state: dict[str, Any] | None,
+    progress: ProgressFn | None,
+) -> tuple[np.ndarray, list[dict]]:
+    """The spec's stages from the start point (or from ``state``, a checkpoint taken after the
+    global stage): the best unit-box point by the exact objective, and what each stage did."""
+    spec = obj.spec
+    method = spec.optimizer.method
     x0 = obj.start()
     stages: list[dict] = []
-    method = spec.optimizer.method
     x_best, f_best = x0, obj.evaluate(x0).value
     if state is not None and state.get("stage") == "polish":
         x_best, f_best = state["best_x"], state["best_f"]
@@ -381,32 +467,14 @@ def tune(
         info["kept"] = bool(fp < f_best)
         stages.append(info)
         if fp < f_best:
-            x_best, f_best = xp, fp
-    gains = obj.gains(x_best)
-    base = obj.base
-    names = [sc.name for sc in obj.scenarios]
+            x_best = xp
+    return x_best, stages
 
-    def per(o: TuningObjective, g: GainSet) -> tuple[dict[str, list[float]], float]:
-        ev = o.evaluate_gains(g, simulated=True)
-        return {n: [float(v) for v in ev.per_seed[i]] for i, n in enumerate(names)}, ev.value
 
-    tr, ftr = per(obj, gains)
-    btr, fb = per(obj, base)
-    ho, _ = per(heldout, gains)
-    bho, _ = per(heldout, base)
-    ck.clear()
-    return TuneResult(
-        gains,
-        names,
-        tr,
-        ho,
-        btr,
-        bho,
-        ftr,
-        fb,
-        method,
-        obj.n_evals,
-        obj.n_grads,
-        stages,
-        time.perf_counter() - t0,
-    )
+def _per_seed(
+    o: TuningObjective, g: GainSet, names: list[str]
+) -> tuple[dict[str, list[float]], float]:
+    """Simulated RMS of gain set ``g`` on ``o``'s seeds, per scenario of ``names`` (arcsec),
+    and ``o``'s objective value for it."""
+    ev = o.evaluate_gains(g, simulated=True)
+    return {n: [float(v) for v in ev.per_seed[i]] for i, n in enumerate(names)}, ev.value
