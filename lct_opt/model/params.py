@@ -262,10 +262,10 @@ def load_model(
             cal = DEFAULT_CALIBRATION_FILE
         else:
             cal = None
-    elif calibration in (False, None):
+    elif calibration is False or calibration is None:
         cal = None
     else:
-        cal = Path(calibration)  # type: ignore[arg-type]
+        cal = Path(calibration)
     if cal is not None:
         model = apply_calibration(model, cal)
     return model

@@ -6,7 +6,9 @@ Owns the plant equations and their discretisation. Must not know about controlle
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, fields
+from typing import Any
 
 import casadi as ca
 import control
@@ -22,8 +24,16 @@ PARAM_NAMES = tuple(f.name for f in fields(PlantParams))
 RAD2DEG = 180.0 / math.pi
 RAD2ARCSEC = RAD2DEG * 3600.0
 
+SXLike = Any
+"""A float or a CasADi expression (SX or MX), as the symbolic builders take and return them.
 
-def plant_matrices_symbolic(p: dict[str, ca.SX | ca.MX | float]) -> tuple:
+CasADi's type stubs keep SX and MX apart (no operator accepts a union of the two), while the
+builders run on either kind, so such values are typed as ``Any``."""
+
+
+def plant_matrices_symbolic(
+    p: Mapping[str, SXLike],
+) -> tuple[SXLike, SXLike, SXLike, SXLike]:
     r"""Continuous-time matrices of the azimuth plant, for numeric or symbolic parameters.
 
     .. math::
@@ -74,7 +84,7 @@ def plant_matrices_symbolic(p: dict[str, ca.SX | ca.MX | float]) -> tuple:
     return A, B, Bd, C
 
 
-def actuator_matrices_symbolic(p: dict[str, ca.SX | float]) -> tuple:
+def actuator_matrices_symbolic(p: Mapping[str, SXLike]) -> tuple[SXLike, SXLike, SXLike]:
     """Actuator model of LQR-DOB (seed Eq. 25-26): motor rows with the antenna held still.
 
     Returns
@@ -201,7 +211,8 @@ class PlantModel:
         Ad, Bud, Bdd : ndarray
             (7, 7), (7, 1), (7, 1).
         """
-        return zoh(self.A, np.hstack([self.B, self.Bd]), dt, split=(1, 1))  # type: ignore[return-value]
+        Ad, Bud, Bdd = zoh(self.A, np.hstack([self.B, self.Bd]), dt, split=(1, 1))
+        return Ad, Bud, Bdd
 
 
 def zoh(
@@ -245,7 +256,9 @@ def build_plant(params: PlantParams) -> PlantModel:
     return PlantModel(params, *conv)
 
 
-def symbolic_plant(params: PlantParams, symbols: tuple[str, ...] = ()) -> tuple[ca.SX, tuple]:
+def symbolic_plant(
+    params: PlantParams, symbols: tuple[str, ...] = ()
+) -> tuple[ca.SX, tuple[ca.Function, SXLike, SXLike, SXLike, SXLike]]:
     """CasADi dynamics with chosen parameters left symbolic.
 
     Parameters
@@ -267,7 +280,7 @@ def symbolic_plant(params: PlantParams, symbols: tuple[str, ...] = ()) -> tuple[
     if unknown:
         raise KeyError(f"unknown plant parameter(s) {unknown}; known: {', '.join(PARAM_NAMES)}")
     p_sym = ca.SX.sym("p", len(symbols))
-    values: dict[str, ca.SX | float] = dict(params.as_dict())
+    values: dict[str, SXLike] = dict(params.as_dict())
     for i, name in enumerate(symbols):
         values[name] = p_sym[i]
     A, B, Bd, C = plant_matrices_symbolic(values)

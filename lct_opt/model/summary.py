@@ -6,6 +6,7 @@ Owns the comparison with the paper's stated figures; computes from lct_opt.model
 from __future__ import annotations
 
 import math
+from typing import Any
 
 from lct_opt.model.paper import F1_HZ as PAPER_F1_HZ
 from lct_opt.model.paper import F2_HZ as PAPER_F2_HZ
@@ -35,7 +36,7 @@ def model_report(model: ModelData) -> dict:
     plant = build_plant(model.plant)
     p = model.plant
     modes = plant.modes()
-    rows = [
+    rows: list[dict[str, Any]] = [
         {
             "freq_hz": float(m.freq_hz),
             "damping": float(m.damping),

@@ -191,8 +191,11 @@ class AmplitudeEstimate:
     n_samples: int
 
 
-def gust_amplitude(dv: np.ndarray) -> np.ndarray | float:
-    """Eq. 35 amplitude ``(max dv - min dv) / 2`` along axis 0, m/s (dv in m/s)."""
+def gust_amplitude(dv: np.ndarray) -> np.ndarray | np.floating:
+    """Eq. 35 amplitude ``(max dv - min dv) / 2`` along axis 0, m/s (dv in m/s).
+
+    An array of shape ``dv.shape[1:]``, or a NumPy scalar for a 1-D ``dv``.
+    """
     return 0.5 * (np.max(dv, axis=0) - np.min(dv, axis=0))
 
 
@@ -280,7 +283,7 @@ def _gust_scales(scenario: Scenario, wind_params: WindParams, raw: np.ndarray) -
     """Per-run gains turning unscaled gusts (n_steps, R) into the scenario's amplitude."""
     target = scenario.gust_amplitude
     if scenario.gust_scaling == "realization":
-        return target / gust_amplitude(raw)
+        return target / np.asarray(gust_amplitude(raw))  # raw is 2-D: one amplitude per run
     est = expected_gust_amplitude(
         scenario.mean_speed, wind_params.L_u, wind_params.kappa, scenario.n_steps, scenario.dt
     )
