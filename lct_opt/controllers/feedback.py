@@ -191,7 +191,8 @@ class StateSpaceController:
                 raise ConfigError(path, key, "has NaN or infinite entries", "write finite numbers")
         meta = {k: v for k, v in data.items() if k not in ("A", "B", "C", "D")}
         src = "" if path is None else str(path)
-        return cls(*mats, source=src, metadata=meta)
+        A, B, C, D = mats
+        return cls(A, B, C, D, source=src, metadata=meta)
 
 
 def load_controller(path: str | Path) -> StateSpaceController:

@@ -6,6 +6,7 @@ import dataclasses
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from lct_opt.controllers.parameters import BY_NAME, NUMERIC, POSITIVE, UNITS
 from lct_opt.io import resources
@@ -89,8 +90,9 @@ class GainSet:
                 f"got {self.feedforward_gain!r}"
             )
 
-    def replace(self, **changes: float | bool | str) -> GainSet:
-        return dataclasses.replace(self, **changes)  # type: ignore[arg-type]
+    def replace(self, **changes: Any) -> GainSet:
+        """A copy with the named fields changed (each checked as in construction)."""
+        return dataclasses.replace(self, **changes)
 
     def as_dict(self) -> dict[str, float | bool | str | None]:
         return dataclasses.asdict(self)
@@ -113,7 +115,7 @@ def load_gains(path: str | Path | None = None) -> GainSet:
     root = Fields(load_toml(p), p)
     tab = root.table("gains")
     base = GainSet()
-    values: dict[str, float | bool | str | None] = {}
+    values: dict[str, Any] = {}  # each value read and checked by the reader for its field
     for f in dataclasses.fields(GainSet):
         if f.name == "bumpless":
             values[f.name] = tab.boolean(f.name, base.bumpless)
@@ -128,7 +130,7 @@ def load_gains(path: str | Path | None = None) -> GainSet:
     root.table("sources", required=False)
     root.reject_unknown()
     try:
-        return GainSet(**values)  # type: ignore[arg-type]
+        return GainSet(**values)
     except ValueError as exc:
         name = str(exc).split(":", 1)[0]
         raise ConfigError(p, f"gains.{name}", str(exc), "correct the value") from exc

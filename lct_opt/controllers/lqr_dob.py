@@ -64,10 +64,11 @@ def _frozen(a: np.ndarray) -> np.ndarray:
 @lru_cache(maxsize=64)
 def actuator_model(plant: PlantParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Numeric A_g, B_g, C_g of the internal actuator model (cached per plant; read-only)."""
-    return tuple(
+    A_g, B_g, C_g = (
         _frozen(np.array(ca.DM(M), dtype=float))
         for M in actuator_matrices_symbolic(plant.as_dict())
-    )  # type: ignore[return-value]
+    )
+    return A_g, B_g, C_g
 
 
 CARE_RESIDUAL_MAX = 1e-8
