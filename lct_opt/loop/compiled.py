@@ -19,6 +19,9 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+CASADI_VERSION: str = ca.__version__  # type: ignore[attr-defined, unused-ignore]
+"""The CasADi version (part of every cache key). Its type stubs, where it has them, omit it."""
+
 CFLAGS = ("-O2", "-fno-math-errno", "-shared", "-fPIC", "-std=c99")
 """gcc flags. ``-fno-math-errno`` lets sqrt be one instruction (correctly rounded either
 way, so no result changes); no flag that reassociates or contracts floating-point arithmetic
@@ -44,7 +47,7 @@ def find_compiler() -> str | None:
 
 def compile_functions(
     key: str, build: Callable[[], list[ca.Function]], names: list[str]
-) -> tuple[dict[str, ca.Function], bool]:
+) -> tuple[dict[str, NativeFunction | Interpreted], bool]:
     """Return compiled versions of the Functions ``build()`` makes, cached under ``key``.
 
     Parameters
@@ -63,7 +66,7 @@ def compile_functions(
     compiled : bool
         False when the interpreted fallback is used.
     """
-    digest = hashlib.sha256(f"{key}|casadi{ca.__version__}|{CFLAGS}".encode()).hexdigest()[:24]
+    digest = hashlib.sha256(f"{key}|casadi{CASADI_VERSION}|{CFLAGS}".encode()).hexdigest()[:24]
     so = cache_dir() / f"lct_{digest}.so"
     if not so.exists():
         cc = find_compiler()

@@ -347,7 +347,8 @@ class Simulator:
                 rho_of[id(inp)] = linear_spectral_radius(self.structure, inp, self.dt)
         rho = max(rho_of.values())
         wmask = self.window_weights(window) > 0
-        scores, traces = [], {n: [] for n in Y_NAMES}
+        scores: list[RunScore] = []
+        traces: dict[str, list[np.ndarray]] = {n: [] for n in Y_NAMES}
         for inp, Y in zip(per_run, Ys, strict=True):
             r = inp.c[CI["r"]]
             scores.append(self._score(Y, r, wmask, rho_of[id(inp)], inp))
