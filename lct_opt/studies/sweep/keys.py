@@ -10,7 +10,7 @@ import json
 import math
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, overload
 
 import numpy as np
 
@@ -20,8 +20,6 @@ from lct_opt.model.paper import WIND_CASES
 
 CACHE_SCHEMA = 1
 """Bumped whenever a cell's stored result changes meaning; part of every cache key."""
-
-"""LCT pointing requirement, arcsec RMS (seed §1)."""
 
 SIM_OPTIONS = SimOptions(keep_traces=False)
 """Simulator options of every sweep run (scores only)."""
@@ -59,10 +57,19 @@ def source_hash(files: Sequence[Path] = NUMERICS_SOURCES) -> str:
 
 def library_versions() -> dict[str, str]:
     """Versions of the numerical libraries a run's last bits depend on."""
-    import casadi
     import scipy
 
-    return {"numpy": np.__version__, "scipy": scipy.__version__, "casadi": casadi.__version__}
+    from lct_opt.loop.compiled import CASADI_VERSION
+
+    return {"numpy": np.__version__, "scipy": scipy.__version__, "casadi": CASADI_VERSION}
+
+
+@overload
+def hinf_hash(K: StateSpaceController) -> str: ...
+
+
+@overload
+def hinf_hash(K: None) -> None: ...
 
 
 def hinf_hash(K: StateSpaceController | None) -> str | None:

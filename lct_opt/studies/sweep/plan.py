@@ -10,10 +10,11 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from lct_opt.controllers.catalog import Controller
+from lct_opt.controllers.feedback import StateSpaceController
 from lct_opt.controllers.gains import DEFAULT_GAINS_FILE, GainSet
 from lct_opt.io.errors import ConfigError
 from lct_opt.io.toml import file_sha256
-from lct_opt.loop.setup import StateSpaceController, load_hinf
+from lct_opt.loop.setup import load_hinf
 from lct_opt.loop.structure import Sampling
 from lct_opt.model.params import ModelData
 from lct_opt.model.scenario import Scenario

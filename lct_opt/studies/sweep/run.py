@@ -26,10 +26,11 @@ from lct_opt.studies.sweep.keys import (
     CACHE_SCHEMA,
     NUMERICS_SOURCES,
     SIM_OPTIONS,
+    hinf_hash,
     library_versions,
     source_hash,
 )
-from lct_opt.studies.sweep.plan import _Planned, plan_cells
+from lct_opt.studies.sweep.plan import ResolvedGains, _Planned, plan_cells
 from lct_opt.studies.sweep.results import (
     BaseScenarioRecord,
     CellResult,
@@ -299,11 +300,17 @@ def _gain_set_record(p: _Planned, model: ModelData, used_by: list[str]) -> GainS
         scenario=r.scenario,
         params={k: GainParam(v, UNITS.get(k, "")) for k, v in r.gains.as_dict().items()},
         K_p_model=model.K_p,
-        hinf=None
-        if r.hinf is None
-        else HinfRecord(r.hinf_hash, int(r.hinf.A.shape[0]), r.hinf_source),
+        hinf=_hinf_record(r),
         used_by=tuple(used_by),
     )
+
+
+def _hinf_record(r: ResolvedGains) -> HinfRecord | None:
+    """The H-inf feedback block of a gain set (None without one)."""
+    if r.hinf is None:
+        return None
+    source = r.hinf.source if r.hinf_source is None else r.hinf_source  # set with the block
+    return HinfRecord(hinf_hash(r.hinf), int(r.hinf.A.shape[0]), source)
 
 
 def _gain_sets(
@@ -322,6 +329,7 @@ def _gain_sets(
 
 def _provenance(spec: SweepSpec, model: ModelData) -> Provenance:
     b = spec.base
+    t0, t1 = b.window
     return Provenance(
         model_hash=model.hash,
         model_file=_display_path(model.path),
@@ -334,7 +342,7 @@ def _provenance(spec: SweepSpec, model: ModelData) -> Provenance:
         libraries=library_versions(),
         cache_schema=CACHE_SCHEMA,
         base_scenario=BaseScenarioRecord(
-            b.name, b.hash, b.dt, b.horizon, tuple(b.window), b.step_deg, b.seed, b.gust_scaling
+            b.name, b.hash, b.dt, b.horizon, (t0, t1), b.step_deg, b.seed, b.gust_scaling
         ),
         seeds=tuple(spec.seeds),
         seeding="run seed s of every cell uses SeedSequence([gust_seed, s])",
