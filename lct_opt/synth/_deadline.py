@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import multiprocessing as mp
+import multiprocessing.context
 import time
 from collections.abc import Callable
 from typing import Any
@@ -48,7 +49,7 @@ def run_with_deadline(
     """
     if start_method not in mp.get_all_start_methods():
         start_method = "spawn"
-    ctx = mp.get_context(start_method)
+    ctx = _context(start_method)
     parent, child = ctx.Pipe(duplex=False)
     proc = ctx.Process(target=target, args=(child, payload), daemon=True)
     t0 = time.perf_counter()
@@ -74,3 +75,18 @@ def run_with_deadline(
         parent.close()
     out.setdefault("wall_time_s", time.perf_counter() - t0)
     return out
+
+
+def _context(
+    start_method: str,
+) -> (
+    multiprocessing.context.ForkContext
+    | multiprocessing.context.SpawnContext
+    | multiprocessing.context.ForkServerContext
+):
+    """The multiprocessing context of a start method this platform has (see START_METHODS)."""
+    if start_method == "fork":
+        return mp.get_context("fork")
+    if start_method == "forkserver":
+        return mp.get_context("forkserver")
+    return mp.get_context("spawn")

@@ -86,7 +86,7 @@ def _scherer(
     Bh = cp.Variable((n, ny))
     Ch = cp.Variable((nu, n))
     Dh = cp.Variable((nu, ny))
-    g = cp.Variable() if gamma_fixed is None else gamma_fixed
+    g: Any = cp.Variable() if gamma_fixed is None else gamma_fixed  # a cvxpy variable, or the level
     t = cp.Variable()
     eye = np.eye(n)
     M = _scherer_matrix(b, (X, Y, Ah, Bh, Ch, Dh), g, cp)

@@ -59,7 +59,7 @@ def _fi_lmi(
     W = cp.Variable((nu, n))
     L = cp.Variable((nu, nw))
     t = cp.Variable()
-    g = cp.Variable() if gamma_fixed is None else gamma_fixed
+    g: Any = cp.Variable() if gamma_fixed is None else gamma_fixed  # a cvxpy variable, or the level
     M = cp.bmat(
         [
             [A @ Y + Y @ A.T + B2 @ W + W.T @ B2.T, B1 + B2 @ L, (C1 @ Y + D12 @ W).T],

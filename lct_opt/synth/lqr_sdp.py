@@ -90,7 +90,7 @@ def _lqr_coordinates(A: np.ndarray, B: np.ndarray, Q: np.ndarray) -> np.ndarray:
 
 def _scaled_problem(
     A: np.ndarray, B: np.ndarray, Q: np.ndarray, Rm: np.ndarray, T: np.ndarray
-) -> tuple[np.ndarray, ...]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
     """The problem in x = T x~, u = s_u u~, cost / c and time / f, all of order one.
 
     Returns T^-1, the scaled A, B, Q, R and s_u.

@@ -157,14 +157,15 @@ class GeneralizedPlant:
 
     def unscaled(self) -> GeneralizedPlant:
         """The same plant in physical coordinates (no scaling)."""
-        if self.A_unscaled is None:
+        A, B, C, D = self.A_unscaled, self.B_unscaled, self.C_unscaled, self.D_unscaled
+        if A is None or B is None or C is None or D is None:  # set together, or not at all
             return self
-        n = self.A_unscaled.shape[0]
+        n = A.shape[0]
         return GeneralizedPlant(
-            self.A_unscaled,
-            self.B_unscaled,
-            self.C_unscaled,
-            self.D_unscaled,  # type: ignore[arg-type]
+            A,
+            B,
+            C,
+            D,
             self.nw,
             self.nz,
             self.nu,

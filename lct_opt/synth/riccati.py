@@ -118,7 +118,11 @@ class RiccatiOptions:
 
 
 def _sb10ad_search(
-    slycot: Any, SlycotError: type, payload: dict[str, Any], out: dict[str, Any], t0: float
+    slycot: Any,
+    SlycotError: type[Exception],
+    payload: dict[str, Any],
+    out: dict[str, Any],
+    t0: float,
 ) -> tuple | None:
     """SB10AD from ``gamma_start``, raised tenfold while too small; None after a failure.
 
@@ -160,7 +164,7 @@ def _sb10ad_search(
 
 
 def _sb10fd_levels(
-    slycot: Any, SlycotError: type, payload: dict[str, Any], gamma_est: float
+    slycot: Any, SlycotError: type[Exception], payload: dict[str, Any], gamma_est: float
 ) -> list[dict[str, Any]]:
     """SB10FD at each back-off level x gamma_est: the controller, or the error, per level."""
     A, B, C, D = payload["A"], payload["B"], payload["C"], payload["D"]

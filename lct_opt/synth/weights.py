@@ -206,9 +206,20 @@ class HinfWeights:
             W3=WeightSpec(0.1, 5000.0, 6.0, src),
         )
 
-    def replace(self, **changes: WeightSpec) -> HinfWeights:
+    def replace(
+        self,
+        *,
+        W1: WeightSpec | None = None,
+        W2: WeightSpec | None = None,
+        W3: WeightSpec | None = None,
+    ) -> HinfWeights:
         """A copy with some weights changed, e.g. ``replace(W2=WeightSpec.constant(1e-2))``."""
-        return dataclasses.replace(self, **changes)
+        return dataclasses.replace(
+            self,
+            W1=self.W1 if W1 is None else W1,
+            W2=self.W2 if W2 is None else W2,
+            W3=self.W3 if W3 is None else W3,
+        )
 
     def as_dict(self) -> dict[str, Any]:
         return {
