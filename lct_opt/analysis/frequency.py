@@ -7,9 +7,9 @@ plot.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import scipy.linalg
@@ -68,7 +68,7 @@ def state_space_response(
 
 def _pole_frequencies(mats: Sequence[np.ndarray], dt: float) -> np.ndarray:
     """Angular frequencies arg(p)/dt (rad/s) of the complex eigenvalues of the given matrices."""
-    out = []
+    out: list[float] = []
     for M in mats:
         if M.size == 0:
             continue
@@ -78,14 +78,14 @@ def _pole_frequencies(mats: Sequence[np.ndarray], dt: float) -> np.ndarray:
     return np.asarray(out)
 
 
-def frequency_grid(dt: float, resonances: Sequence[float] = (), n: int = N_GRID) -> np.ndarray:
+def frequency_grid(dt: float, resonances: Iterable[float] = (), n: int = N_GRID) -> np.ndarray:
     """Log grid from :data:`OMEGA_MIN` to just below Nyquist, refined near resonances.
 
     Parameters
     ----------
     dt : float
         Step, s.
-    resonances : sequence of float
+    resonances : iterable of float
         Frequencies to refine around (rad/s): 400 extra points within +-10 % of each.
     n : int
         Base log-spaced points.
@@ -230,11 +230,11 @@ class FrequencyAnalysis:
     Td_to_e_peak_frequency: float
     dob: DobBandwidth | None
 
-    def summary(self) -> dict[str, float | str | bool | None | list[float]]:
+    def summary(self) -> dict[str, Any]:
         """JSON-ready numbers (frequencies in rad/s and Hz, margins, DOB bandwidths)."""
         m = self.margins
         hz = 1.0 / (2.0 * math.pi)
-        out: dict = {
+        out: dict[str, Any] = {
             "controller": self.controller,
             "label": self.label,
             "stable": self.stable,

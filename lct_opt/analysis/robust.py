@@ -11,6 +11,7 @@ import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -35,6 +36,12 @@ from lct_opt.loop.structure import N_PLANT
 from lct_opt.model.scenario import Scenario
 from lct_opt.parallel.executors import Executor, ExecutorOptions, make_executor
 
+if TYPE_CHECKING:
+    from lct_opt.loop.inputs import LoopInputs
+    from lct_opt.loop.setup import ControllerSetup
+    from lct_opt.loop.simulator import RunScore, Simulator
+    from lct_opt.model.params import ModelData
+
 __all__ = [
     "METRICS",
     "STATISTICS",
@@ -54,8 +61,8 @@ STATISTICS = ("mean", "p90", "worst")
 
 @dataclass(frozen=True)
 class _Task:
-    setup: object
-    model: object
+    setup: ControllerSetup
+    model: ModelData
     scenarios: tuple[Scenario, ...]
     seeds: tuple[int, ...]
     torque: str
@@ -73,9 +80,9 @@ class _BatchScorer:
     """
 
     task: _Task
-    setups: dict[int, object]
-    winds: list
-    sims: dict[tuple[int, int], object] = field(default_factory=dict)
+    setups: dict[int, ControllerSetup]
+    winds: list[np.ndarray]
+    sims: dict[tuple[int, int], Simulator] = field(default_factory=dict)
 
     @classmethod
     def for_task(cls, task: _Task) -> _BatchScorer:
@@ -92,7 +99,7 @@ class _BatchScorer:
 
     def _stationary(
         self, smp: PlantSample, sc: Scenario, n_p: int
-    ) -> tuple[StationaryRMS, StationaryRMS, object]:
+    ) -> tuple[StationaryRMS, StationaryRMS, LoopInputs]:
         """Stationary error on the 7-state plant and on the true plant; true-plant sim inputs."""
         from lct_opt.loop.linearize import discrete_loop
 
@@ -109,7 +116,7 @@ class _BatchScorer:
         sim_inp = self.setups[n_p].inputs(model, sc, true_plant=smp.plant, plant_mats=plant)
         return r7, r, sim_inp
 
-    def _simulate(self, n_p: int, k: int, sc: Scenario, inputs) -> list:
+    def _simulate(self, n_p: int, k: int, sc: Scenario, inputs: LoopInputs) -> list[RunScore]:
         """Window scores of every wind seed of scenario k on the given inputs."""
         from lct_opt.loop.simulator import SimOptions, Simulator
 
@@ -260,8 +267,10 @@ def run_robust(
     scs = tuple(scenarios) if scenarios is not None else _resolve_scenarios(spec)
     plants = sample_plants(spec, model.plant, n_samples)
     tasks = _batches(setup, model, spec, scs, plants)
-    own = not isinstance(executor, Executor)
-    ex = make_executor(executor or ExecutorOptions(kind="serial")) if own else executor
+    if isinstance(executor, Executor):
+        ex, own = executor, False
+    else:
+        ex, own = make_executor(executor or ExecutorOptions(kind="serial")), True
     results: list[SampleResult] = []
     try:
         for done, part in enumerate(ex.imap(_evaluate_batch, tasks), start=1):

@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TypedDict
 
 import numpy as np
 
@@ -156,6 +157,19 @@ def _augmented_variance(
     return _output_variance(F, W, H)
 
 
+class _WindAndModes(TypedDict):
+    """The fields of :class:`StationaryRMS` that do not depend on the loop's stability."""
+
+    mean_torque_Nm: float
+    gust_std_m_s: float
+    gust_scale: float
+    torque: str
+    reverse_probability: float
+    spectral_radius: float
+    ringing_time_constant_s: float
+    ringing_frequency_hz: float
+
+
 def stationary_error(
     A: np.ndarray, Bd: np.ndarray, Ce: np.ndarray, wind: SampledWind, dt: float
 ) -> StationaryRMS:
@@ -184,7 +198,7 @@ def stationary_error(
     Bd = np.asarray(Bd, dtype=float).reshape(-1, 1)
     Ce = np.asarray(Ce, dtype=float).reshape(1, -1)
     rho, tau_ring, f_ring = _modes(A, dt)
-    common = {
+    common: _WindAndModes = {
         "mean_torque_Nm": wind.mean_torque,
         "gust_std_m_s": wind.gust_std,
         "gust_scale": wind.scale,

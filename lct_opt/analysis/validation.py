@@ -8,11 +8,16 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from lct_opt.analysis.stationary import StationaryRMS, stationary_rms
 from lct_opt.model.scenario import Scenario
+
+if TYPE_CHECKING:
+    from lct_opt.loop.setup import ControllerSetup
+    from lct_opt.model.params import ModelData
 
 # ------------------------------------------------------------------- against simulation
 
@@ -195,9 +200,9 @@ class ComparisonCell:
 
 @dataclass(frozen=True)
 class _GridTask:
-    setups: tuple
+    setups: tuple[ControllerSetup, ...]
     labels: tuple[str, ...]
-    model: object
+    model: ModelData
     scenario: Scenario
     seeds: tuple[int, ...]
 

@@ -14,8 +14,6 @@ import matplotlib.pyplot as plt  # noqa: E402
 from lct_opt.loop.simulator import SimResult
 from lct_opt.model.paper import REQUIREMENT_ARCSEC
 
-"""LCT pointing requirement, arcsec RMS (seed §1)."""
-
 
 def save_figure(fig, path: str | Path, dpi: int = 120) -> Path:
     """Save a figure atomically (temp file in the same folder, then rename)."""

@@ -21,7 +21,7 @@ from lct_opt.model.paper import REQUIREMENT_ARCSEC
 # --------------------------------------------------------------------------- report
 
 
-def _f(v: float, nd: int = 4) -> str:
+def _f(v: object, nd: int = 4) -> str:
     if isinstance(v, float):
         if math.isnan(v):
             return "-"

@@ -233,9 +233,12 @@ def fig_reduction(doc: SweepDocument, path: Path) -> Path | None:
 
 
 def _param_cells(doc: SweepDocument, i: int, name: str) -> list[CellRecord]:
-    """The cells of parameter sweep ``i`` that vary ``name``, by increasing value."""
+    """The cells of parameter sweep ``i`` that vary ``name``, by increasing value.
+
+    A parameter cell always has a value; one without (a hand-made document) goes last.
+    """
     cells = [c for c in doc.cells if c.kind == "param" and c.sweep == i and c.param == name]
-    return sorted(cells, key=lambda c: c.value)
+    return sorted(cells, key=lambda c: math.inf if c.value is None else c.value)
 
 
 def _param_panel(ax, cells: list[CellRecord], axis: ParamAxisRecord, color: str) -> None:
