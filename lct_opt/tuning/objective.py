@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -22,6 +23,9 @@ from lct_opt.loop.structure import CI
 from lct_opt.model.params import ModelData
 from lct_opt.model.scenario import Scenario
 from lct_opt.tuning.spec import MODEL_OBJECTIVES, Penalties, TuningSpec
+
+if TYPE_CHECKING:
+    from lct_opt.analysis.robust_spec import RobustSpec
 
 C_PARAMS = tuple(n for n in TUNABLE if n in IN_LOOP)
 """Tunable parameters that enter the compiled loop directly as entries of ``c``."""
@@ -88,7 +92,7 @@ class TuningObjective:
         self.winds = [wind_torque_batch(sc, model, list(self.seeds)) for sc in scenarios]
         self.n_evals = 0
         self.n_grads = 0
-        self._robust_spec = None
+        self._robust_spec: RobustSpec | None = None
         if spec.objective.startswith("robust"):
             from lct_opt.analysis.robust_spec import load_robust_spec
 
@@ -109,7 +113,7 @@ class TuningObjective:
     # -- exact evaluation ----------------------------------------------------------------
     def _model_objective(self, setup: ControllerSetup) -> Evaluation:
         """Exact stationary RMS (or its mean/p90 over sampled plants), no simulation."""
-        if self.spec.objective == "stationary":
+        if self._robust_spec is None:  # "stationary": the robust objectives load their spec
             from lct_opt.analysis.stationary import stationary_objective
 
             value = stationary_objective(setup, self.model, self.scenarios)

@@ -144,15 +144,16 @@ def _global_de(
     d = len(x0)
     pop = max(opt.popsize or 10, 5)
     maxiter = max(1, opt.global_evals // (pop * d) - 1)
-    best = {"f": math.inf, "x": x0.copy(), "evals": 0}
+    best_f, evals = math.inf, 0
 
     def f(x: np.ndarray) -> float:
+        nonlocal best_f, evals
         v = obj.evaluate(x).value
-        best["evals"] += 1
-        if v < best["f"]:
-            best["f"], best["x"] = v, np.asarray(x).copy()
+        evals += 1
+        if v < best_f:
+            best_f = v
             if progress:
-                progress({"stage": "de", "evals": best["evals"], "best": v})
+                progress({"stage": "de", "evals": evals, "best": v})
         return v
 
     res = scipy.optimize.differential_evolution(
@@ -169,7 +170,7 @@ def _global_de(
     return (
         np.asarray(res.x),
         float(res.fun),
-        {"stage": "de", "evals": best["evals"], "best": float(res.fun)},
+        {"stage": "de", "evals": evals, "best": float(res.fun)},
     )
 
 
@@ -179,7 +180,7 @@ class _VectorCallback(ca.Callback):
     def __init__(self, name: str, fun, n: int, m: int, jac: bool = True) -> None:
         ca.Callback.__init__(self)
         self._fun, self._n, self._m, self._jac = fun, n, m, jac
-        self._jac_cb = None
+        self._jac_cb: _VectorCallback | None = None  # kept alive while CasADi holds it
         self.construct(name, {})
 
     def get_n_in(self) -> int:
@@ -326,11 +327,11 @@ class _PolishObjective:
 
 def _run_ipopt(
     fun: _PolishObjective, v0: np.ndarray, n_scenarios: int, worst: bool, max_iter: int
-) -> tuple[str, int | None]:
+) -> tuple[str | None, int | None]:
     """Minimise the mean (or, when ``worst``, the max) of ``fun`` over [0, 1]^d from ``v0``.
 
-    Returns IPOPT's return status and iteration count. The max is posed in epigraph form:
-    minimise t subject to F(u) <= t.
+    Returns IPOPT's return status and iteration count (None where it reports none). The max
+    is posed in epigraph form: minimise t subject to F(u) <= t.
     """
     d = len(v0)
     cb = _VectorCallback("lct_tune_obj", fun, d, n_scenarios)
