@@ -13,6 +13,7 @@ import shutil
 import subprocess
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -311,23 +312,46 @@ def export_c(
     Refuses (ExportError) when the controller's own discrete dynamics or the nominal closed
     loop are unstable at that rate, naming which and by how much.
     """
-    from lct_opt import __version__
-
     out = Path(out)
     at = sampled_at_rate(setup, model, scenario, rate_hz)
-    setup, inputs, dt_c, smp = at.setup, at.inputs, at.dt_c, at.setup.structure.sampling
+    setup, inputs, dt_c = at.setup, at.inputs, at.dt_c
     rho_c, rho_l = at.controller_spectral_radius, at.loop_spectral_radius
     f = controller_function(setup, inputs, dt_c)
     out.mkdir(parents=True, exist_ok=True)
     gen = ca.CodeGenerator(f"{PREFIX}_core.c", {"with_header": True})
     gen.add(f)
     gen.generate(str(out) + "/")
+    fmt = _template_fields(f, setup, model, inputs, rate_hz, dt_c, gains_label)
+    files = [out / f"{PREFIX}_core.c", out / f"{PREFIX}_core.h"]
+    files.append(atomic_write_text(out / f"{PREFIX}.h", HEADER.format(**fmt)))
+    files.append(atomic_write_text(out / f"{PREFIX}.c", WRAPPER.format(**fmt)))
+    files.append(atomic_write_text(out / f"{PREFIX}_replay.c", DRIVER.format(**fmt)))
+    files.append(atomic_write_text(out / "README.md", README.format(**fmt)))
+    files += _write_replay_data(out, setup, inputs, model, scenario, record_seconds, seed)
+    n = fmt["n"]
+    return ExportResult(out, files, n, 8 * n, fmt["work_bytes"], rate_hz, rho_c, rho_l)
+
+
+def _template_fields(
+    f: ca.Function,
+    setup: ControllerSetup,
+    model: ModelData,
+    inputs: LoopInputs,
+    rate_hz: float,
+    dt_c: float,
+    gains_label: str,
+) -> dict[str, Any]:
+    """The fields of the C and README templates: names, provenance, sizes (bytes)."""
+    from lct_opt import __version__
+
     n_arg, n_res, n_iw, n_w = f.sz_arg(), f.sz_res(), f.sz_iw(), f.sz_w()
     n = f.size1_in(0)
     omega_note = (
-        ", ignored: the rate is differenced from theta_A inside" if smp.diff_velocity else ""
+        ", ignored: the rate is differenced from theta_A inside"
+        if setup.structure.sampling.diff_velocity
+        else ""
     )
-    fmt = {
+    fmt: dict[str, Any] = {
         "prefix": PREFIX,
         "PREFIX": PREFIX.upper(),
         "guard": f"{PREFIX.upper()}_H",
@@ -348,19 +372,27 @@ def export_c(
     }
     work_bytes = 8 * (max(n_w, 1) + max(n_iw, 1) + n + 4) + 8 * (max(n_arg, 3) + max(n_res, 2))
     fmt.update(state_bytes=8 * n, work_bytes=work_bytes)
-    files = [out / f"{PREFIX}_core.c", out / f"{PREFIX}_core.h"]
-    files.append(atomic_write_text(out / f"{PREFIX}.h", HEADER.format(**fmt)))
-    files.append(atomic_write_text(out / f"{PREFIX}.c", WRAPPER.format(**fmt)))
-    files.append(atomic_write_text(out / f"{PREFIX}_replay.c", DRIVER.format(**fmt)))
-    files.append(atomic_write_text(out / "README.md", README.format(**fmt)))
+    return fmt
+
+
+def _write_replay_data(
+    out: Path,
+    setup: ControllerSetup,
+    inputs: LoopInputs,
+    model: ModelData,
+    scenario: Scenario,
+    record_seconds: float,
+    seed: int,
+) -> list[Path]:
+    """``inputs.csv`` (the measurements and the reference of a recorded run, rad and rad/s)
+    and ``expected_u.csv`` (the Python controller's commands, V) for the replay check."""
     meas, u = record_run(setup, inputs, model, scenario, record_seconds, seed)
     r = float(inputs.c[C_NAMES.index("r")])
     rows = ["theta_A,omega_A,theta_m,ref"] + [f"{a!r},{w!r},{m!r},{r!r}" for a, w, m in meas]
-    files.append(atomic_write_text(out / "inputs.csv", "\n".join(rows) + "\n"))
-    files.append(
-        atomic_write_text(out / "expected_u.csv", "\n".join(repr(float(x)) for x in u) + "\n")
-    )
-    return ExportResult(out, files, n, 8 * n, work_bytes, rate_hz, rho_c, rho_l)
+    return [
+        atomic_write_text(out / "inputs.csv", "\n".join(rows) + "\n"),
+        atomic_write_text(out / "expected_u.csv", "\n".join(repr(float(x)) for x in u) + "\n"),
+    ]
 
 
 def record_run(
