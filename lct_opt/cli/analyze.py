@@ -1,7 +1,8 @@
 """The analysis subcommands (``analyze rms``, ``analyze freq``, ``analyze report``, ``robust``).
 
 Owns their argument parsers and thin handlers returning exit codes; the analysis results
-set is :func:`lct_opt.studies.analysis.write_analysis_results`. No numerics here: every
+set is :func:`lct_opt.studies.analysis.run_analysis_set`, written by
+:mod:`lct_opt.report.analysis`. No numerics here: every
 number comes from lct_opt.analysis.stationary,
 lct_opt.analysis.frequency and lct_opt.analysis.robust. Wire it in with
 ``register(subparsers)`` from ``lct_opt.cli.main.build_parser``.
@@ -12,7 +13,7 @@ from __future__ import annotations
 import argparse
 import math
 
-from lct_opt.cli.common import add_model_options, emit, load_model_arg, positive_int
+from lct_opt.cli.common import add_model_options, emit, load_model_arg, positive_int, seed_list
 from lct_opt.controllers.catalog import CONTROLLER_NAMES
 from lct_opt.parallel.executors import EXECUTORS
 
@@ -162,11 +163,11 @@ def cmd_robust(args: argparse.Namespace) -> int:
 
 def cmd_analyze_report(args: argparse.Namespace) -> int:
     """``lct-opt analyze report``: write the analysis results under a directory."""
-    from lct_opt.studies.analysis import write_analysis_results
+    from lct_opt.report.analysis import write_analysis_set
+    from lct_opt.studies.analysis import run_analysis_set
 
     model = load_model_arg(args)
-    files = write_analysis_results(
-        args.out,
+    aset = run_analysis_set(
         model,
         seeds=args.seeds,
         gains=args.gains or (),
@@ -176,6 +177,7 @@ def cmd_analyze_report(args: argparse.Namespace) -> int:
         hinf=args.hinf,
         force=args.force,
     )
+    files = write_analysis_set(aset, args.out)
     emit(
         {"files": [str(f) for f in files]},
         args.json,
@@ -257,7 +259,13 @@ def register(subparsers) -> None:
     _common(p)
     _executor_args(p)
     p.add_argument("--out", required=True, help="output directory")
-    p.add_argument("--seeds", type=positive_int, default=64, help="wind seeds per exact-vs-MC cell")
+    p.add_argument(
+        "--seeds",
+        type=seed_list,
+        default=seed_list("100-163"),
+        metavar="SEEDS",
+        help="wind seeds per exact-against-simulated cell (default 100-163)",
+    )
     p.add_argument(
         "--gains",
         action="append",

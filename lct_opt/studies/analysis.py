@@ -1,56 +1,75 @@
-"""The analysis results set: exact against simulated RMS, margins and robustness, on disk.
+"""The analysis results set: exact against simulated RMS, margins and robustness.
 
-Owns which analyses make up ``lct-opt analyze report``. Rendering is in lct_opt.report.
+Owns which analyses make up ``lct-opt analyze report`` and runs them into one typed
+:class:`AnalysisSet`. Must not render: :mod:`lct_opt.report.analysis` writes the set.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from lct_opt.controllers.catalog import CONTROLLER_NAMES
 from lct_opt.parallel.executors import ExecutorOptions
 from lct_opt.tuning.sources import GainSource, load_gain_sources
 
 if TYPE_CHECKING:
-    from lct_opt.analysis.robust_spec import RobustSpec
+    from lct_opt.analysis.frequency import FrequencyAnalysis
+    from lct_opt.analysis.robust_result import RobustResult
+    from lct_opt.analysis.validation import ComparisonCell
     from lct_opt.model.params import ModelData
 
-# ------------------------------------------------------------------------------ results
+VALIDATION_SEEDS = tuple(range(100, 164))
+"""Wind seeds of the exact-against-simulated comparison (64 held-out seeds)."""
 
 
-def write_analysis_results(
-    out_dir: str | Path,
+@dataclass(frozen=True)
+class AnalysisSet:
+    """The analyses of ``lct-opt analyze report``.
+
+    Attributes
+    ----------
+    cells : sequence of ComparisonCell
+        (a) exact stationary RMS against the simulator, the four default controllers on the
+        nine scenarios.
+    seeds : tuple of int
+        The wind seeds of (a).
+    frequency : sequence of FrequencyAnalysis
+        (b) S, T, T_d -> e, margins and DOB bandwidth of the default controllers.
+    robust : sequence of RobustResult
+        (c) the plant Monte Carlo of the defaults and of each given gain set.
+    """
+
+    cells: Sequence[ComparisonCell]
+    seeds: tuple[int, ...]
+    frequency: Sequence[FrequencyAnalysis]
+    robust: Sequence[RobustResult]
+
+
+def run_analysis_set(
     model: ModelData,
     *,
-    seeds: int = 64,
+    seeds: Sequence[int] = VALIDATION_SEEDS,
     gains: Sequence[str | Path] = (),
     spec: str | Path | None = None,
     n_samples: int | None = None,
     executor: ExecutorOptions | None = None,
     hinf: str | Path | None = None,
     force: bool = False,
-) -> list[Path]:
-    """Produce the analysis results under ``out_dir``.
-
-    (a) ``stationary/``: exact stationary RMS (linear and v^2 torque) against the simulator
-    (``gust_scaling = "expected"``, seeds ``0..seeds-1``) for the four default controllers on
-    the nine scenarios, as CSV and Markdown with the Monte Carlo standard errors and z-values;
-    (b) ``frequency/``: the Bode figure of S, T and T_d -> e and the margins table;
-    (c) ``robust/``: the plant Monte Carlo of each given gain set and of the defaults
-    (Markdown, CSV, box plots).
+) -> AnalysisSet:
+    """Run the analyses of ``lct-opt analyze report``.
 
     Parameters
     ----------
-    out_dir : str or Path
     model : lct_opt.model.params.ModelData
-    seeds : int
+    seeds : sequence of int
         Wind seeds per cell of (a).
     gains : sequence of path
         Gain sets compared against the defaults in (c) (TOML or JSON).
     spec : path, optional
-        Robustness spec; ``tuning/robust.toml`` by default.
+        Robustness spec; the shipped ``robust`` by default.
     n_samples : int, optional
         Overrides the spec's plant count.
     executor : ExecutorOptions, optional
@@ -59,107 +78,48 @@ def write_analysis_results(
         H-inf controller for TOML gain sets.
     force : bool
         Accept JSON gain sets tuned on another model.
-
-    Returns
-    -------
-    list of Path
     """
+    from lct_opt.analysis.frequency import analyze_controller
+    from lct_opt.analysis.robust import run_robust
     from lct_opt.analysis.robust_spec import load_robust_spec
+    from lct_opt.analysis.validation import compare_grid
+    from lct_opt.model.scenario import list_scenarios, load_scenario
 
-    out = Path(out_dir)
     opts = executor or ExecutorOptions(kind="serial")
     defaults = load_gain_sources(model, None, None, hinf)
-    files = _write_stationary(out / "stationary", model, defaults, seeds, opts)
-    files += _write_frequency(out / "frequency", model, defaults)
-    rspec = load_robust_spec(spec)
-    sources = (
-        list(defaults)
-        if rspec.controllers == tuple(CONTROLLER_NAMES)
-        else [s for s in defaults if s.setup.name in rspec.controllers]
-    )
-    for g in gains:
-        ctrls = None if str(g).endswith(".json") else rspec.controllers
-        sources += load_gain_sources(model, g, ctrls, hinf, force)
-    files += _write_robust(out / "robust", model, rspec, sources, n_samples, opts)
-    return files
-
-
-def _write_stationary(
-    out: Path, model: ModelData, defaults: Sequence[GainSource], seeds: int, opts: ExecutorOptions
-) -> list[Path]:
-    """(a): exact stationary RMS against the simulator, seeds ``0..seeds-1``, in ``out``."""
-    from lct_opt.analysis.validation import compare_grid
-    from lct_opt.io.atomic import atomic_write_text
-    from lct_opt.model.scenario import list_scenarios, load_scenario
-    from lct_opt.report.stationary import comparison_tables
-
     cells = compare_grid(
         [s.setup for s in defaults],
         model,
         [load_scenario(n) for n in list_scenarios()],
-        list(range(seeds)),
+        list(seeds),
         labels=[s.setup.name for s in defaults],
         executor=opts,
     )
-    csv_text, md = comparison_tables(cells)
-    return [
-        atomic_write_text(out / "exact_vs_simulated.csv", csv_text),
-        atomic_write_text(out / "exact_vs_simulated.md", _stationary_intro(seeds) + md),
-    ]
-
-
-def _stationary_intro(seeds: int) -> str:
-    """The Markdown introduction of the exact-against-simulated table."""
-    return (
-        "# Exact stationary RMS against the simulator\n\n"
-        f'Default gains; simulated with gust_scaling = "expected", seeds 0..{seeds - 1}, '
-        "window as in each scenario. *exact*: bias and std of the linear fine-tracking loop "
-        "with the torque linearised about the mean wind; *(v^2)*: with the dv^2 term kept "
-        "(exact while v > 0). Simulated RMS = sqrt(mean over seeds of the window mean "
-        "square) +- its delta-method standard error; z = (simulated - exact mean square) / "
-        "its standard error. *tau slowest*: slowest closed-loop time constant; *tau "
-        "ringing*: that of the slowest oscillatory mode (the 13 Hz reflector mode in closed "
-        "loop), which the switch to fine tracking excites. *settled*: the window starts at "
-        "least 5 ringing time constants after fine tracking starts; otherwise the 20 s run "
-        "is still ringing in its window and the exact figure is the long-run limit, not the "
-        "window's value. The H-inf loops' slowest mode, the integrator shifted to -1e-3 "
-        "rad/s (1000 s), carries almost none of the error: with an 80 s run scored from "
-        "40 s H-inf+LQR-DOB agrees with the exact figure "
-        "(tests/test_stationary.py::test_hinf_dob_agrees_once_its_13hz_mode_has_settled).\n\n"
-    )
-
-
-def _write_frequency(out: Path, model: ModelData, defaults: Sequence[GainSource]) -> list[Path]:
-    """(b): the Bode figure of S, T and T_d -> e, and the margins table, in ``out``."""
-    from lct_opt.analysis.frequency import analyze_controller
-    from lct_opt.io.atomic import atomic_write_json
-    from lct_opt.report.frequency import write_frequency_report
-
-    analyses = [analyze_controller(s.setup, model, label=s.setup.name) for s in defaults]
-    files = write_frequency_report(analyses, out)
-    files.append(atomic_write_json(out / "margins.json", [a.summary() for a in analyses]))
-    return files
-
-
-def _write_robust(
-    out: Path,
-    model: ModelData,
-    rspec: RobustSpec,
-    sources: Sequence[GainSource],
-    n_samples: int | None,
-    opts: ExecutorOptions,
-) -> list[Path]:
-    """(c): the plant Monte Carlo of each gain source, in ``out``."""
-    from lct_opt.analysis.robust import run_robust
-    from lct_opt.io.atomic import atomic_write_json
-    from lct_opt.io.runfile import write_run_file
-    from lct_opt.report.robust import write_robust_report
-
-    results = [
+    frequency = [analyze_controller(s.setup, model, label=s.setup.name) for s in defaults]
+    rspec = load_robust_spec(spec)
+    sources = _robust_sources(model, defaults, rspec.controllers, gains, hinf, force)
+    robust = [
         run_robust(s.setup, model, rspec, label=s.label, n_samples=n_samples, executor=opts)
         for s in sources
     ]
-    files = write_robust_report(results, out)
-    files.append(atomic_write_json(out / "robust.json", [r.to_dict() for r in results]))
-    files.append(write_run_file(out, "analyze report", {r.label: r.wall_s for r in results}))
-    return files
+    return AnalysisSet(cells, tuple(seeds), frequency, robust)
+
+
+def _robust_sources(
+    model: ModelData,
+    defaults: Sequence[GainSource],
+    controllers: Sequence[str],
+    gains: Sequence[str | Path],
+    hinf: Any,
+    force: bool,
+) -> list[GainSource]:
+    """The defaults the robust spec names, then every controller of each given gain set."""
+    sources = (
+        list(defaults)
+        if tuple(controllers) == tuple(CONTROLLER_NAMES)
+        else [s for s in defaults if s.setup.name in controllers]
+    )
+    for g in gains:
+        ctrls = None if str(g).endswith(".json") else controllers
+        sources += load_gain_sources(model, g, ctrls, hinf, force)
+    return sources

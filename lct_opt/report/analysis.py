@@ -1,0 +1,60 @@
+"""The analysis results set on disk: stationary, frequency and robustness reports.
+
+Owns the layout of ``lct-opt analyze report``'s folder (``stationary/``, ``frequency/``,
+``robust/``) and writes an :class:`~lct_opt.studies.analysis.AnalysisSet` into it. Must not
+compute.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from lct_opt.io.atomic import atomic_write_json, atomic_write_text
+from lct_opt.io.runfile import write_run_file
+from lct_opt.report.frequency import write_frequency_report
+from lct_opt.report.robust import write_robust_report
+from lct_opt.report.stationary import comparison_tables
+from lct_opt.studies.analysis import AnalysisSet
+
+
+def stationary_intro(seeds: tuple[int, ...]) -> str:
+    """The Markdown introduction of the exact-against-simulated table."""
+    return (
+        "# Exact stationary RMS against the simulator\n\n"
+        f'Default gains; simulated with gust_scaling = "expected", seeds {seeds[0]}..'
+        f"{seeds[-1]}, window as in each scenario. *exact*: bias and std of the linear "
+        "fine-tracking loop with the torque linearised about the mean wind; *(v^2)*: with the "
+        "dv^2 term kept (exact while v > 0). Simulated RMS = sqrt(mean over seeds of the "
+        "window mean square) +- its delta-method standard error; z = (simulated - exact mean "
+        "square) / its standard error. *tau slowest*: slowest closed-loop time constant; *tau "
+        "ringing*: that of the slowest oscillatory mode (the 13 Hz reflector mode in closed "
+        "loop), which the switch to fine tracking excites. *settled*: the window starts at "
+        "least 5 ringing time constants after fine tracking starts; otherwise the 20 s run "
+        "is still ringing in its window and the exact figure is the long-run limit, not the "
+        "window's value. The H-inf loops' slowest mode, the integrator shifted to -1e-3 "
+        "rad/s (1000 s), carries almost none of the error: with an 80 s run scored from "
+        "40 s H-inf+LQR-DOB agrees with the exact figure "
+        "(tests/analysis/test_stationary.py::"
+        "test_hinf_dob_agrees_once_its_13hz_mode_has_settled).\n\n"
+    )
+
+
+def write_analysis_set(aset: AnalysisSet, out_dir: str | Path) -> list[Path]:
+    """Write the three parts of the set under ``out_dir``; returns the files."""
+    out = Path(out_dir)
+    csv_text, md = comparison_tables(aset.cells)
+    files = [
+        atomic_write_text(out / "stationary" / "exact_vs_simulated.csv", csv_text),
+        atomic_write_text(
+            out / "stationary" / "exact_vs_simulated.md", stationary_intro(aset.seeds) + md
+        ),
+    ]
+    files += write_frequency_report(list(aset.frequency), out / "frequency")
+    files.append(
+        atomic_write_json(out / "frequency" / "margins.json", [a.summary() for a in aset.frequency])
+    )
+    robust = out / "robust"
+    files += write_robust_report(list(aset.robust), robust)
+    files.append(atomic_write_json(robust / "robust.json", [r.to_dict() for r in aset.robust]))
+    files.append(write_run_file(robust, "analyze report", {r.label: r.wall_s for r in aset.robust}))
+    return files
