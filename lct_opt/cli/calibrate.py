@@ -55,28 +55,35 @@ def _lines(res, spec, rounds: int, path: Path | None) -> list[str]:
 
 
 def cmd_calibrate(args: argparse.Namespace) -> int:
+    import dataclasses
 
     from lct_opt.controllers.gains import load_gains
+    from lct_opt.io.runfile import write_run_file
     from lct_opt.model.params import load_model
     from lct_opt.tuning.calibrate import calibrate, write_calibration
     from lct_opt.tuning.spec import load_tuning_spec
 
     model = load_model(args.model, calibration=False)
-    spec = load_tuning_spec(args.spec) if args.tune else None
+    spec = load_tuning_spec(args.spec or "paper_protocol") if args.tune else None
     res = calibrate(
         model,
         args.controller,
         load_gains(args.gains),
-        list(range(args.seeds)),
         hinf=args.hinf,
         tune_spec=spec,
         rounds=args.rounds,
+        fit_L_u=args.fit_L_u,
+        fit_area=args.fit_area,
     )
     path = None
     if not args.dry_run:
         path = Path(args.out) if args.out else default_out("calibration.toml")
         write_calibration(res, model, path)
-    d = {k: getattr(res, k) for k in res.__dataclass_fields__}
+        write_run_file(
+            path.parent, "calibrate", {"calibrate": res.wall_s}, name=f"run_{path.stem}.json"
+        )
+    d = dataclasses.asdict(res)
+    d["residual"] = res.residual
     d["written"] = None if path is None else str(path)
     emit(d, args.json, "\n".join(_lines(res, spec, args.rounds, path)))
     return EXIT_OK
@@ -98,11 +105,15 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="controller whose RMS is fitted (default hinf+lqrdob, as Table 5)",
     )
     p.add_argument(
-        "--seeds",
-        type=positive_int,
-        default=8,
-        metavar="K",
-        help="wind seeds 0..K-1 per target case (default 8)",
+        "--fit-L-u",
+        action="store_true",
+        help="also fit the Davenport length scale (it barely moves the ratio of the two "
+        "targets, so by default it stays the model file's)",
+    )
+    p.add_argument(
+        "--fit-area",
+        action="store_true",
+        help="also fit the admittance area, within 30 %% of the geometric area",
     )
     p.add_argument(
         "--gains",
@@ -126,8 +137,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--tune",
         action="store_true",
-        help="tune the DOB-CPC gains of both target cases inside the fit",
+        help="tune L2, lambda and R of both target cases inside the fit (the paper's protocol)",
     )
-    p.add_argument("--spec", default=None, metavar="F", help="tuning spec for --tune")
+    p.add_argument(
+        "--spec",
+        default=None,
+        metavar="F",
+        help="tuning spec for --tune (default: the shipped paper_protocol)",
+    )
     p.add_argument("--rounds", type=positive_int, default=2, help="tune/fit rounds with --tune")
     p.set_defaults(func=cmd_calibrate)

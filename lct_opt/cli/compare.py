@@ -42,7 +42,8 @@ def _gains(args: argparse.Namespace, model, out: Path):
         return sets.gains(), protocol_base(base), set(sets.train_seeds), prov
     if args.tuned:
         gains, used = tuned_gains(args.tuned, model, base)
-        train = {s for lg in tuned_sets(args.tuned, model).values() for s in lg.file.train_seeds}
+        found = tuned_sets(args.tuned, model).values()
+        train = {s for lg in found if lg.file is not None for s in lg.file.train_seeds}
         return gains, base, train, {"protocol": "tuned", "tuned_gain_sets": used}
     return base, base, set(), {"protocol": "fixed"}
 

@@ -257,7 +257,9 @@ def _read_admittance(wind: Fields, sources: dict[str, str]) -> dict[str, Any]:
         for key in ("poles_hz", "zeros_hz"):
             raw = tab.data.get(key)
             tab._used.add(key)
-            ok = isinstance(raw, list) and all(
+            if not isinstance(raw, list):
+                raw = [raw]
+            ok = bool(raw) and all(
                 isinstance(v, int | float)
                 and not isinstance(v, bool)
                 and math.isfinite(v)
@@ -315,7 +317,8 @@ def load_model(
     wind_tab = root.table("wind")
     admittance = _read_admittance(wind_tab, sources)
     wind_names = [f.name for f in fields(WindParams) if f.init and f.default is dataclasses.MISSING]
-    wind = WindParams(**_read_group(wind_tab, wind_names, sources), **admittance)
+    values: dict[str, Any] = {**_read_group(wind_tab, wind_names, sources), **admittance}
+    wind = WindParams(**values)
     root.reject_unknown()
     model = ModelData(plant=plant, K_p=ctrl["K_p"], wind=wind, sources=sources, path=p)
 
@@ -328,10 +331,10 @@ def load_model(
             cal = DEFAULT_CALIBRATION_FILE
         else:
             cal = None
-    elif calibration in (False, None):
+    elif calibration is False or calibration is None:
         cal = None
     else:
-        cal = Path(calibration)  # type: ignore[arg-type]
+        cal = Path(calibration)
     if cal is not None:
         model = apply_calibration(model, cal)
     return model

@@ -7,6 +7,7 @@ figures are made from its saved output by lct_opt.report.compare.
 from __future__ import annotations
 
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -125,7 +126,7 @@ class ComparisonResult:
 
 def run_comparison(
     model: ModelData,
-    gains: GainSet | dict[str, GainSet] | None = None,
+    gains: GainSet | Mapping[Any, GainSet] | None = None,
     seeds: list[int] | None = None,
     scenarios: list[Scenario] | None = None,
     controllers: tuple[str, ...] = CONTROLLER_NAMES,

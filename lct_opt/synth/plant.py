@@ -19,6 +19,9 @@ from lct_opt.synth.weights import HinfWeights
 
 STATE_SCALINGS = ("system", "state", "none")
 
+ControllerMatrices = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+"""A controller's (A_K, B_K, C_K, D_K), shapes (n, n), (n, ny), (nu, n), (nu, ny)."""
+
 
 @dataclass(frozen=True)
 class PlantOptions:
@@ -148,20 +151,21 @@ class GeneralizedPlant:
 
     def unscale_controller(
         self, Ak: np.ndarray, Bk: np.ndarray, Ck: np.ndarray, Dk: np.ndarray
-    ) -> tuple[np.ndarray, ...]:
+    ) -> ControllerMatrices:
         """Controller from physical y to physical u: u = s_u K_s(e / s_e)."""
         return Ak, Bk / self.y_scale, Ck * self.u_scale, Dk * (self.u_scale / self.y_scale)
 
     def unscaled(self) -> GeneralizedPlant:
         """The same plant in physical coordinates (no scaling)."""
-        if self.A_unscaled is None:
+        A, B, C, D = self.A_unscaled, self.B_unscaled, self.C_unscaled, self.D_unscaled
+        if A is None or B is None or C is None or D is None:  # set together, or not at all
             return self
-        n = self.A_unscaled.shape[0]
+        n = A.shape[0]
         return GeneralizedPlant(
-            self.A_unscaled,
-            self.B_unscaled,
-            self.C_unscaled,
-            self.D_unscaled,  # type: ignore[arg-type]
+            A,
+            B,
+            C,
+            D,
             self.nw,
             self.nz,
             self.nu,

@@ -143,7 +143,7 @@ class CalibrationResult:
                 "method": "k_T"
                 + (" and L_u" if self.L_u != self.L_u_physical else "")
                 + (" and the admittance area" if self.admittance_area else "")
-                + " fitted so that the expected RMS of {self.controller} meets the paper's "
+                + f" fitted so that the expected RMS of {self.controller} meets the paper's "
                 "mathematical-model values (seed §4.2 B), tuned under the paper's protocol "
                 "inside the fit",
                 "controller": self.controller,

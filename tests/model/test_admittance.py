@@ -94,8 +94,10 @@ def test_torque_spectrum_matches_the_analytic_spectrum(dt, n_steps, nperseg, ban
     # 2 K degrees of freedom for K averaged half-overlapping segments).
     vbar = 15.0
     f, P, n_seg = _welch_torque(vbar, dt, n_steps, runs=16, nperseg=nperseg)
-    want = (2.0 * WIND.k_T * vbar) ** 2 * wind.davenport_admittance(f, vbar, AREA) * (
-        wind.davenport_psd(np.maximum(f, 1e-12), vbar, WIND.L_u, WIND.kappa)
+    want = (
+        (2.0 * WIND.k_T * vbar) ** 2
+        * wind.davenport_admittance(f, vbar, AREA)
+        * (wind.davenport_psd(np.maximum(f, 1e-12), vbar, WIND.L_u, WIND.kappa))
     )
     edges = np.geomspace(*band, 9)
     fit_db = FIT_ERROR_BOUND_DB + ADMITTANCE_ERROR_BOUND_DB

@@ -38,14 +38,30 @@ def test_compare_refuses_the_training_seeds_of_tuned_sets(tmp_path, capsys):
     model = load_model()
     one = Scores((0, 1), {"v10-a2": (1.0, 1.0)})
     gs = make_gainset(
-        controller="p+lqrdob", gains=GainSet(), model=model, scenarios=["v10-a2"], dt=1e-3,
-        feedback=None, train=one, heldout=one, baseline_gains=GainSet(), baseline_train=one,
+        controller="p+lqrdob",
+        gains=GainSet(),
+        model=model,
+        scenarios=["v10-a2"],
+        dt=1e-3,
+        feedback=None,
+        train=one,
+        heldout=one,
+        baseline_gains=GainSet(),
+        baseline_train=one,
         baseline_heldout=one,
     )
     gs.write(tmp_path / "gains" / "v10-a2.json")
     code = cli_main.main(
-        ["compare", "--tuned", str(tmp_path / "gains"), "--seeds", "0-3", "--no-figures",
-         "--out", str(tmp_path / "cmp")]
+        [
+            "compare",
+            "--tuned",
+            str(tmp_path / "gains"),
+            "--seeds",
+            "0-3",
+            "--no-figures",
+            "--out",
+            str(tmp_path / "cmp"),
+        ]
     )
     assert code == EXIT_USAGE
     err = capsys.readouterr().err
