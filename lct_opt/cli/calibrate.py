@@ -5,12 +5,12 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from lct_opt.cli.common import EXIT_OK, default_out, emit, positive_int
+from lct_opt.cli.common import EXIT_OK, default_out, emit, positive_int, seed_list
 from lct_opt.controllers.catalog import CONTROLLER_NAMES
 
 
 def _lines(res, spec, rounds: int, path: Path | None) -> list[str]:
-    from lct_opt.tuning.calibrate import REPORT_SEEDS
+    from lct_opt.io.seeds import seed_text
 
     lines = [
         f"calibrated k_T = {res.k_T:.5g} N m s^2/m^2 (physical {res.k_T_physical:.5g})",
@@ -21,7 +21,7 @@ def _lines(res, spec, rounds: int, path: Path | None) -> list[str]:
             f"calibrated admittance area = {res.admittance_area:.4g} m^2 "
             f"(geometric {res.area_physical:.4g})"
         )
-    lines.append(f"expected RMS over seeds {REPORT_SEEDS[0]}-{REPORT_SEEDS[-1]} (never fitted):")
+    lines.append(f"expected RMS over seeds {seed_text(res.report_seeds)} (never fitted):")
     lines += [
         f"  {t.scenario}: {t.mean:.4f} arcsec (paper {t.target:.4f}, {100 * t.residual:+.1f} %); "
         f"single windows {t.p10:.3f}..{t.p90:.3f} (10th-90th percentile), "
@@ -74,6 +74,8 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
         rounds=args.rounds,
         fit_L_u=args.fit_L_u,
         fit_area=args.fit_area,
+        fit_seeds=args.fit_seeds,
+        report_seeds=args.report_seeds,
     )
     path = None
     if not args.dry_run:
@@ -90,6 +92,9 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    from lct_opt.io.seeds import seed_text
+    from lct_opt.model.calibration import FIT_SEEDS, REPORT_SEEDS
+
     p = sub.add_parser("calibrate", help="fit k_T and L_u to the paper's published RMS")
     p.add_argument(
         "--model",
@@ -146,4 +151,19 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="tuning spec for --tune (default: the shipped paper_protocol)",
     )
     p.add_argument("--rounds", type=positive_int, default=2, help="tune/fit rounds with --tune")
+    p.add_argument(
+        "--fit-seeds",
+        type=seed_list,
+        default=FIT_SEEDS,
+        metavar="SEEDS",
+        help=f"seeds of the simulated correction (default {seed_text(FIT_SEEDS)})",
+    )
+    p.add_argument(
+        "--report-seeds",
+        type=seed_list,
+        default=REPORT_SEEDS,
+        metavar="SEEDS",
+        help="seeds of the reported expectations, disjoint from --fit-seeds "
+        f"(default {seed_text(REPORT_SEEDS)})",
+    )
     p.set_defaults(func=cmd_calibrate)

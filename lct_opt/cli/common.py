@@ -168,25 +168,10 @@ def nonneg_int(text: str) -> int:
 
 
 def seed_list(text: str) -> tuple[int, ...]:
-    """An argparse type: run seeds as a range ``100-163``, a list ``100,105,110`` or one seed.
+    """An argparse type: run seeds as a range ``100-163``, a list ``100,105,110`` or one seed."""
+    from lct_opt.io.seeds import parse_seeds
 
-    Ranges are inclusive; seeds are integers >= 0 and may not repeat.
-    """
-    seeds: list[int] = []
     try:
-        for part in text.split(","):
-            part = part.strip()
-            if "-" in part:
-                a, b = (int(x) for x in part.split("-", 1))
-                if b < a:
-                    raise ValueError(part)
-                seeds += list(range(a, b + 1))
-            else:
-                seeds.append(int(part))
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"expected seeds as a range 100-163, a list 100,101 or one seed, got {text!r}"
-        ) from None
-    if any(s < 0 for s in seeds) or len(set(seeds)) != len(seeds) or not seeds:
-        raise argparse.ArgumentTypeError(f"seeds must be distinct integers >= 0, got {text!r}")
-    return tuple(seeds)
+        return parse_seeds(text)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None

@@ -24,6 +24,14 @@ _BOUNDS = {"k_T": (1e-3, 1e6), "L_u": (1.0, 1e5), "admittance_area": (1.0, 1e4)}
 1200 m, fitted over 100-5000 m), the admittance area in m^2 (the dish has 85)."""
 
 
+FIT_SEEDS = tuple(range(1000, 1128))
+"""Seeds of the simulated correction inside a calibration fit (128)."""
+
+REPORT_SEEDS = tuple(range(2000, 2128))
+"""Seeds of a calibration's reported expectations and spreads (128, never used by the fit
+or a tuner)."""
+
+
 @dataclass(frozen=True)
 class CalibrationFile:
     """Calibrated wind constants and how they were obtained.

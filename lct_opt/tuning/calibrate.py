@@ -28,20 +28,15 @@ import numpy as np
 import scipy.optimize
 
 from lct_opt.controllers.gains import GainSet, load_gains
+from lct_opt.io.seeds import seed_text
 from lct_opt.loop.runs import simulate
 from lct_opt.loop.setup import setup_controller
 from lct_opt.loop.simulator import SimOptions
-from lct_opt.model.calibration import CalibrationFile
+from lct_opt.model.calibration import FIT_SEEDS, REPORT_SEEDS, CalibrationFile
 from lct_opt.model.paper import PROTOCOL_FIXED, TUNED_LAMBDA_S
 from lct_opt.model.paper import TABLE5_ARCSEC as PAPER_TARGETS
 from lct_opt.model.params import ModelData
 from lct_opt.model.scenario import load_scenario
-
-FIT_SEEDS = tuple(range(1000, 1128))
-"""Seeds of the simulated correction inside the fit (128)."""
-
-REPORT_SEEDS = tuple(range(2000, 2128))
-"""Seeds of the reported expectations and spreads (128, never used by the fit or a tuner)."""
 
 AREA_RANGE = (0.7, 1.3)
 """Admittance area bounds, relative to the model file's area, when it is fitted."""
@@ -112,6 +107,8 @@ class CalibrationResult:
         fraction of pairs reaching the paper's 3.956.
     correction : tuple of float
         Last round's simulated-over-stationary ratio per target case (fit seeds), 1.
+    fit_seeds, report_seeds : tuple of int
+        Seeds of the simulated correction and of the reported expectations (disjoint).
     """
 
     k_T: float
@@ -127,6 +124,8 @@ class CalibrationResult:
     gains: dict = field(default_factory=dict)
     ratio_spread: dict = field(default_factory=dict)
     correction: tuple[float, ...] = ()
+    fit_seeds: tuple[int, ...] = FIT_SEEDS
+    report_seeds: tuple[int, ...] = REPORT_SEEDS
 
     @property
     def residual(self) -> float:
@@ -147,7 +146,8 @@ class CalibrationResult:
                 "mathematical-model values (seed §4.2 B), tuned under the paper's protocol "
                 "inside the fit",
                 "controller": self.controller,
-                "report_seeds": f"{REPORT_SEEDS[0]}-{REPORT_SEEDS[-1]}",
+                "fit_seeds": seed_text(self.fit_seeds),
+                "report_seeds": seed_text(self.report_seeds),
                 "k_T_physical": self.k_T_physical,
                 "L_u_physical": self.L_u_physical,
                 "area_physical_m2": self.area_physical,
@@ -329,8 +329,15 @@ def calibrate(
     fit_area : bool
         Also fit the admittance area within :data:`AREA_RANGE` of the geometric area.
     fit_seeds, report_seeds : sequence of int
-        Seeds of the simulated correction and of the reported expectations.
+        Seeds of the simulated correction and of the reported expectations; they must not
+        overlap, so that the reported expectations are held out.
     """
+    overlap = sorted(set(fit_seeds) & set(report_seeds))
+    if overlap:
+        raise ValueError(
+            f"fit_seeds and report_seeds overlap at {overlap[:5]}: the reported expectations "
+            "must come from seeds the fit never saw; choose disjoint ranges"
+        )
     t0 = time.perf_counter()
     base = (gains or load_gains()).replace(**PROTOCOL_FIXED)
     per = {n: base.replace(lam=TUNED_LAMBDA_S[n]) for n in PAPER_TARGETS}
@@ -361,6 +368,8 @@ def calibrate(
         gains={n: g.as_dict() for n, g in per.items()},
         ratio_spread=spread,
         correction=tuple(float(c) for c in corr),
+        fit_seeds=tuple(fit_seeds),
+        report_seeds=tuple(report_seeds),
     )
     return dataclasses.replace(res, converged=res.residual <= CONVERGED_RTOL)
 

@@ -94,26 +94,42 @@ def test_margins_match_python_control(model, analyses, name):
     assert m.modulus_margin <= float(np.min(np.abs(1 + an.L))) + 1e-15
 
 
-def test_p_loop_has_three_crossings_near_the_reflector_mode(analyses):
+def _continuous_p_margins(model, K_p: float):
+    """python-control's margins of the continuous loop K_p (180/pi) P(s) (polynomial method,
+    exact for this 7th-order loop): gain margins, phase margins, crossovers in Hz."""
+    pm = build_plant(model.plant)
+    Lc = control.ss(pm.A, pm.B, pm.C * (180.0 / math.pi) * K_p, 0)
+    gm, pmar, _, _, wgc, _ = control.stability_margins(Lc, returnall=True)
+    return np.asarray(gm), np.asarray(pmar), np.asarray(wgc) / (2 * math.pi)
+
+
+def test_p_loop_has_three_crossings_near_the_reflector_mode(model, analyses):
     # The 13 Hz reflector mode (seed Eq. 6-8) lifts |L| of the P loop above 0 dB again:
-    # crossings at 1.29 Hz (the bandwidth), then a pair around the resonance.
+    # a crossing at the bandwidth, then a pair around the resonance. Reference: the same
+    # crossings of the continuous loop (python-control); at 1 ms the ZOH loop is within
+    # 1e-3 of them (measured: 5e-7 at the bandwidth, 1e-5 at the resonance).
     m = analyses["p"].margins
     f = np.array(m.gain_crossovers) / (2 * math.pi)
-    assert f.size == 3
-    assert f[0] == pytest.approx(1.29, abs=0.01)
-    assert 11.5 < f[1] < 13.0 < f[2] < 14.5
+    _, _, f_c = _continuous_p_margins(model, model.K_p)
+    assert f.size == f_c.size == 3
+    np.testing.assert_allclose(f, f_c, rtol=1e-3)
+    assert f[0] < 2.0 and 11.5 < f[1] < 13.0 < f[2] < 14.5
     assert m.first_phase_margin == pytest.approx(m.phase_margins[0])
     assert m.first_phase_margin > 45.0
 
 
 def test_p_gain_margin_converges_to_the_continuous_one(model):
-    # spec: "existing P gain K_p = 50 V/deg: gain margin about 7.7". The continuous loop
-    # K_p (180/pi) P(s) has GM 7.684 (python-control, continuous, polynomial method, exact
-    # for a continuous 7th-order loop); the ZOH loop tends to it as dt -> 0.
-    pm = build_plant(model.plant)
-    Lc = control.ss(pm.A, pm.B, pm.C * (180.0 / math.pi) * model.K_p, 0)
-    gm_c = control.stability_margins(Lc)[0]
-    assert gm_c == pytest.approx(7.7, abs=0.05)
+    # spec: "existing P gain K_p = 50 V/deg: gain margin about 7.7" (python-control on the
+    # continuous loop K_p (180/pi) P(s): 7.684, crossover 1.289 Hz). A gain margin scales
+    # as 1/K_p, so the shipped drive's K_p has 7.684 * 50 / K_p; the ZOH loop tends to it as
+    # dt -> 0.
+    gm_50, _, f_50 = _continuous_p_margins(model, 50.0)
+    # (the integrator's phase crossing at w = 0 has a ~1e-11 "margin"; it is not one)
+    gm_50 = gm_50[gm_50 > 1e-6].min()
+    assert gm_50 == pytest.approx(7.7, abs=0.05)
+    gm_all, _, _ = _continuous_p_margins(model, model.K_p)
+    gm_c = float(gm_all[gm_all > 1e-6].min())
+    assert gm_c == pytest.approx(gm_50 * 50.0 / model.K_p, rel=1e-6)  # root-finding accuracy
     an = analyze_controller(setup_controller("p"), model, dt=1e-5)
     assert an.margins.gain_margin == pytest.approx(gm_c, rel=2e-3)
 

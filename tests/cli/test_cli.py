@@ -91,7 +91,9 @@ def _data_digest() -> dict[str, str]:
 def test_calibrate_writes_to_out_never_into_the_package(tmp_path, monkeypatch):
     before = _data_digest()
     monkeypatch.chdir(tmp_path)
-    assert cli_main.main(["calibrate", "--seeds", "1", "--json"]) == 0
+    assert cli_main.main(
+        ["calibrate", "--fit-seeds", "1000", "--report-seeds", "2000,2001", "--json"]
+    ) == 0
     written = tmp_path / "out" / "calibration.toml"
     assert written.is_file()
     assert _data_digest() == before

@@ -233,8 +233,9 @@ def test_p_loop_linear_stability_and_gain_margin(sim_p: Simulator, model: ModelD
     plant = build_plant(model.plant)
     P = plant.ss[0, 0]
     gm = control.stability_margins(model.K_p * ref.RAD2DEG * P)[0]
-    # spec / model file: "gain margin about 7.7"; 7.68 to 1 % (the model gives 7.684).
-    assert gm == pytest.approx(7.68, rel=1e-2)
+    # spec: "K_p = 50 V/deg: gain margin about 7.7" (the plant gives 7.684); a gain margin
+    # scales as 1/K_p, so the shipped K_p has 7.684 * 50 / K_p, to 1 %.
+    assert gm == pytest.approx(7.684 * 50.0 / model.K_p, rel=1e-2)
 
     def max_real_pole(K_p: float) -> float:
         Acl = plant.A - K_p * ref.RAD2DEG * plant.B @ plant.C

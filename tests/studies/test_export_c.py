@@ -41,12 +41,15 @@ def test_generated_c_compiles_and_replays_exactly(controller, model, scenario, t
 
 def test_exported_controller_is_the_simulated_one(model, scenario, tmp_path):
     """The replay inputs come from a closed-loop run with the baked controller; its commands
-    equal the compiled simulator's to 1e-9 V (same expressions, other arithmetic order)."""
+    equal the compiled simulator's to 1e-10 of the command range 2 U_COM (same expressions,
+    other arithmetic order). The runs agree bit for bit until the switch to the composite
+    controller; from there a rounding-level difference in the handed-over state persists
+    through the H-inf controller's pole at 1 - 1e-6 (measured 1.5e-9 V at U_COM = 10 V)."""
     setup = setup_controller("hinf+lqrdob", load_gains())
     res = export_c(setup, model, scenario, 1000.0, tmp_path, record_seconds=12.0)
     u_py = np.loadtxt(res.out / "expected_u.csv")
     sim = simulate(setup, scenario, model, [0])
-    assert np.max(np.abs(sim.u_c[0][: len(u_py)] - u_py)) <= 1e-9
+    assert np.max(np.abs(sim.u_c[0][: len(u_py)] - u_py)) <= 1e-10 * 2 * model.plant.U_COM
 
 
 def test_export_refuses_unstable_rate(model, scenario, tmp_path):

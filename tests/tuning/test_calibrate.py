@@ -48,3 +48,9 @@ def test_the_file_round_trips_and_applies(fitted, tmp_path):
     assert m.wind.k_T == res.k_T and m.wind.L_u == res.L_u
     assert m.base_hash == model.base_hash and m.calibration_hash is not None
     assert math.isclose(res.k_T / res.k_T_physical, m.wind.k_T / m.wind.k_T_physical)
+
+
+def test_overlapping_fit_and_report_seeds_are_refused():
+    # The reported expectations must be held out from the fit's own seeds.
+    with pytest.raises(ValueError, match="overlap at \\[1001\\]"):
+        calibrate(load_model(calibration=False), fit_seeds=(1000, 1001), report_seeds=(1001,))
