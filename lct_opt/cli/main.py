@@ -24,11 +24,24 @@ from lct_opt.cli import (
     sweep,
     synth,
     tune,
+    wind,
 )
 from lct_opt.cli.common import EXIT_CODES, EXIT_INTERNAL, EXIT_INTERRUPTED, EXIT_USAGE
 from lct_opt.io.errors import LctOptError
 
-COMMANDS = (model, simulate, synth, tune, compare, calibrate, export, embedded, analyze, sweep)
+COMMANDS = (
+    model,
+    wind,
+    simulate,
+    synth,
+    tune,
+    compare,
+    calibrate,
+    export,
+    embedded,
+    analyze,
+    sweep,
+)
 """The command modules, in the order ``lct-opt --help`` lists them."""
 
 

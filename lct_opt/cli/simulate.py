@@ -133,7 +133,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--wind-file",
         default=None,
         metavar="F",
-        help="CSV record: t_s,v_mps (m/s) or t_s,torque (N m), replayed instead of a realisation",
+        help="CSV record replayed instead of a realisation: t_s with torque (N m, applied as "
+        "written, as `lct-opt wind` writes it) and/or v_mps (m/s; a speed-only record goes "
+        "through the model's admittance and torque law)",
     )
     p.add_argument("--plot", default=None, metavar="F.png", help="write the error trace here")
     add_sampling(p)

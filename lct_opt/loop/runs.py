@@ -19,13 +19,17 @@ from lct_opt.model.scenario import Scenario
 def wind_torque_batch(
     scenario: Scenario, model: ModelData, seeds: list[int], wind_file: str | Path | None = None
 ) -> np.ndarray:
-    """Wind torque for each run, (n_runs, N) N m: seeded realisations or a replayed record."""
+    """Wind torque for each run, (n_runs, N) N m: seeded realisations or a replayed record.
+
+    A record's torque column is replayed as written; a speed-only record goes through the
+    model's admittance and torque law (:func:`lct_opt.model.wind.replay.replay_record`).
+    """
     from lct_opt.model import wind
 
     if wind_file is not None:
         rec = wind.load_wind_record(wind_file)
         t = np.arange(scenario.n_steps) * scenario.dt
-        T = wind.record_torque(rec, t, model.wind.k_T)
+        T = wind.record_torque(rec, t, model.wind)
         return np.tile(T, (len(seeds), 1))
     return np.asarray(wind.realize_batch(scenario, model.wind, seeds)).T
 

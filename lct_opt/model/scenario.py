@@ -84,6 +84,23 @@ class Scenario:
             name=name or f"v{mean_speed:g}-a{gust_amplitude:g}",
         )
 
+    def with_horizon(self, horizon: float) -> Scenario:
+        """Copy simulated over ``horizon`` s (``lct-opt wind --duration``); Eq. 35 then holds
+        over that horizon. The scoring window is kept when it fits, else it becomes the
+        last half of the horizon.
+
+        Raises
+        ------
+        ValueError
+            Unless ``dt < horizon`` (s).
+        """
+        from dataclasses import replace
+
+        if not horizon > self.dt:
+            raise ValueError(f"the horizon must be longer than dt = {self.dt} s")
+        window = self.window if self.window[1] <= horizon else (0.5 * horizon, horizon)
+        return replace(self, horizon=float(horizon), window=window)
+
 
 def load_scenario(ref: str | Path) -> Scenario:
     """Load a scenario by file path, or by the name of a shipped scenario.

@@ -22,6 +22,7 @@ from lct_opt.model.scenario import list_scenarios, load_scenario
 SCENARIOS = list_scenarios()
 WIND = load_model().wind
 BARE = dataclasses.replace(WIND, admittance="none")  # the whole gust acts (first build)
+BARE_30 = dataclasses.replace(BARE, k_T_override=30.0)  # k_T = 30 N m s^2/m^2, no admittance
 KAPPA = 0.005  # spec/model.md, "Wind": kappa = 0.005
 L_U = 1200.0  # spec/model.md, "Wind": L_u = 1200 m
 
@@ -382,7 +383,8 @@ def _speed_csv(t, v, header="t,v"):
 
 
 def test_speed_record_replay_is_linear_interpolation(tmp_path):
-    # A linear wind v = 8 + 0.5 t is reproduced exactly by linear interpolation.
+    # A linear wind v = 8 + 0.5 t is reproduced exactly by linear interpolation; without an
+    # admittance its torque is k_T v^2 (with one, see tests/model/test_record.py).
     t = np.arange(0.0, 21.0, 0.1)
     p = _write(tmp_path, "# measured at the site\n" + _speed_csv(t, 8 + 0.5 * t, "time,wind_speed"))
     rec = wind.load_wind_record(p)
@@ -390,7 +392,7 @@ def test_speed_record_replay_is_linear_interpolation(tmp_path):
     grid = np.arange(20000) * 1e-3
     np.testing.assert_allclose(wind.resample_record(rec, grid), 8 + 0.5 * grid, rtol=1e-13)
     np.testing.assert_allclose(
-        wind.record_torque(rec, grid, 30.0), 30.0 * (8 + 0.5 * grid) ** 2, rtol=1e-12
+        wind.record_torque(rec, grid, BARE_30), 30.0 * (8 + 0.5 * grid) ** 2, rtol=1e-12
     )
 
 
@@ -400,7 +402,7 @@ def test_torque_record_is_used_as_is(tmp_path):
     assert rec.kind == "torque"
     grid = np.array([0.0, 5.0, 19.999])
     np.testing.assert_allclose(
-        wind.record_torque(rec, grid, 30.0), [100.0, 150.0, 299.99], rtol=1e-12
+        wind.record_torque(rec, grid, WIND), [100.0, 150.0, 299.99], rtol=1e-12
     )
 
 
@@ -445,7 +447,7 @@ def test_record_too_short_names_file_and_lengths(tmp_path):
 def test_record_starting_late_is_too_short(tmp_path):
     p = _write(tmp_path, _speed_csv([1.0, 30.0], [10.0, 10.0]))
     with pytest.raises(ConfigError) as info:
-        wind.record_torque(wind.load_wind_record(p), np.arange(20000) * 1e-3, 30.0)
+        wind.record_torque(wind.load_wind_record(p), np.arange(20000) * 1e-3, WIND)
     _raises(p, "t", "t = 1..30 s")(info.value)
 
 
@@ -471,8 +473,10 @@ def test_record_gap_names_where(tmp_path):
         ("time [s],v\n0,1\n1,2\n", "time [s]", "unknown column"),
         ("t\n0\n1\n", "v", "no wind-speed or torque column"),
         ("v\n0\n1\n", "t", "no time column"),
-        ("v,T_d\n0,1\n1,2\n", "T_d", "a second value column after 'v'"),
-        ("t,v,T_d\n0,1,2\n1,2,3\n", "T_d", "a second value column"),
+        ("v,T_d\n0,1\n1,2\n", "t", "no time column"),
+        ("t,v,speed\n0,1,2\n1,2,3\n", "speed", "a second speed column after 'v'"),
+        ("t,T_d,torque\n0,1,2\n1,2,3\n", "torque", "a second torque column after 'T_d'"),
+        ("t,time_s,v\n0,1,2\n1,2,3\n", "time_s", "a second time column after 't'"),
         ("t,v,extra\n0,1,2\n1,2,3\n", "extra", "unknown column"),
     ],
 )

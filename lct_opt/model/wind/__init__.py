@@ -33,13 +33,20 @@ from lct_opt.model.wind.realization import (
     wind_batch,
 )
 from lct_opt.model.wind.record import (
+    RECORD_COLUMNS,
     SPEED_COLUMNS,
     TIME_COLUMNS,
     TORQUE_COLUMNS,
     WindRecord,
     load_wind_record,
-    record_torque,
     resample_record,
+    write_wind_record,
+)
+from lct_opt.model.wind.replay import (
+    ReplayedWind,
+    admittance_response,
+    record_torque,
+    replay_record,
 )
 from lct_opt.model.wind.spectrum import (
     DAVENPORT_FIT,
@@ -71,6 +78,11 @@ __all__ = [
     "FIT_ERROR_BOUND_WIDE_DB",
     "FIT_ORDER",
     "NORMALIZED_FIT_RANGE",
+    "RECORD_COLUMNS",
+    "ReplayedWind",
+    "admittance_response",
+    "replay_record",
+    "write_wind_record",
     "SPEED_COLUMNS",
     "TIME_COLUMNS",
     "TORQUE_COLUMNS",

@@ -1,12 +1,16 @@
-"""Measured wind or torque records (CSV): loading with checks, resampling, torque.
+"""Wind records (CSV): the file format, reading with checks, writing, and resampling.
 
-Owns the record file format. Must not generate wind or know the plant.
+Owns the record file format: a time column and a free-stream wind-speed column, a torque
+column, or both (what ``lct-opt wind`` writes). How a record becomes the simulator's torque
+(a torque column replayed as is, a speed column through the model's admittance) is
+:mod:`lct_opt.model.wind.replay`. Must not generate wind or know the plant.
 """
 
 from __future__ import annotations
 
 import csv
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -14,18 +18,21 @@ import numpy as np
 
 from lct_opt.io.errors import ConfigError
 from lct_opt.model.wind.spectrum import _readonly
-from lct_opt.model.wind.torque import wind_torque
 
-# ------------------------------------------------------------------- measured records
+# ------------------------------------------------------------------- the file format
 
 TIME_COLUMNS = ("t", "time", "t_s", "time_s")
 """Accepted header names of the time column (s), compared case-insensitively."""
 
-SPEED_COLUMNS = ("v", "v_w", "speed", "wind_speed")
+SPEED_COLUMNS = ("v", "v_w", "speed", "wind_speed", "v_mps")
 """Accepted header names of a wind-speed column (m/s), compared case-insensitively."""
 
-TORQUE_COLUMNS = ("t_d", "td", "torque", "wind_torque")
+TORQUE_COLUMNS = ("t_d", "td", "torque", "wind_torque", "torque_nm")
 """Accepted header names of a torque column (N m), compared case-insensitively."""
+
+RECORD_COLUMNS = ("t_s", "v_mps", "torque")
+"""The header :func:`write_wind_record` writes (``lct-opt wind``): time (s), free-stream
+speed at the dish before the admittance (m/s), and the torque the simulator applies (N m)."""
 
 GAP_FACTOR = 10.0
 """Default gap threshold: a time step above this many median steps is a gap."""
@@ -33,22 +40,28 @@ GAP_FACTOR = 10.0
 
 @dataclass(frozen=True, eq=False)
 class WindRecord:
-    """A measured wind-speed or torque record.
+    """A wind-speed record, a torque record, or both.
 
     Attributes
     ----------
     t : ndarray, (m,)
         Sample times, s, strictly increasing.
     values : ndarray, (m,)
-        Wind speed, m/s (``kind == "speed"``), or torque, N m (``kind == "torque"``).
+        What drives the simulator: the torque, N m, when the file has a torque column
+        (``kind == "torque"``), else the wind speed, m/s (``kind == "speed"``).
     kind : str
-        ``"speed"`` or ``"torque"``.
+        ``"speed"`` or ``"torque"``: the kind of ``values``.
     path : Path or None
         The file it was read from.
     time_column, value_column : str
         Header names as written in the file.
     lines : ndarray of int, (m,)
         File line (1-based) of each sample, for error messages.
+    speed : ndarray or None, (m,)
+        The speed column of a file that has both (m/s); the free-stream wind the torque came
+        from, kept for inspection (the simulator replays the torque).
+    speed_column : str or None
+        Its header name.
     """
 
     t: np.ndarray
@@ -58,6 +71,8 @@ class WindRecord:
     time_column: str = "t"
     value_column: str = "v"
     lines: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+    speed: np.ndarray | None = None
+    speed_column: str | None = None
 
     def __post_init__(self) -> None:
         t = _readonly(self.t)
@@ -82,6 +97,11 @@ class WindRecord:
                 "time is not strictly increasing",
                 "sort the record by time and remove duplicate samples",
             )
+        if self.speed is not None:
+            sp = _readonly(self.speed)
+            if self.kind != "torque" or sp.shape != t.shape or not np.all(np.isfinite(sp)):
+                raise ValueError("speed goes with a torque record, finite, one per sample")
+            object.__setattr__(self, "speed", sp)
         lines = np.asarray(self.lines, dtype=int)
         if lines.shape != t.shape:
             lines = np.arange(t.size) + 2  # header on line 1
@@ -96,53 +116,70 @@ class WindRecord:
         return float(self.t[-1] - self.t[0])
 
 
-def _classify_header(path: Path, header: list[str], line: int) -> tuple[int, int, str]:
-    """(time column index, value column index, kind) from a header row."""
-    names = [h.strip() for h in header]
-    accepted = (
-        f"time: {', '.join(TIME_COLUMNS)}; speed: {', '.join(SPEED_COLUMNS)}; "
-        f"torque: {', '.join(TORQUE_COLUMNS)}"
+@dataclass(frozen=True)
+class _Columns:
+    """Where the time, speed and torque columns sit in a record's header, and their names."""
+
+    i_t: int
+    i_v: int
+    i_q: int
+    names: tuple[str, ...]
+
+    @property
+    def width(self) -> int:
+        return len(self.names)
+
+    @property
+    def kind(self) -> str:
+        return "torque" if self.i_q >= 0 else "speed"
+
+    @property
+    def value(self) -> int:
+        """The column that drives the simulator: the torque when there is one."""
+        return self.i_q if self.i_q >= 0 else self.i_v
+
+
+_ROLES = (("time", TIME_COLUMNS), ("speed", SPEED_COLUMNS), ("torque", TORQUE_COLUMNS))
+_ACCEPTED = "; ".join(f"{role}: {', '.join(names)}" for role, names in _ROLES)
+
+
+def _role(path: Path, name: str, i: int, line: int) -> str:
+    """The role of one header name, or a ConfigError naming it and the accepted names."""
+    key = name.lower()
+    for role, names in _ROLES:
+        if key in names:
+            return role
+    raise ConfigError(
+        path,
+        name or f"<column {i + 1}>",
+        f"unknown column {name!r} in the header (line {line})",
+        f"name the columns ({_ACCEPTED}), case-insensitive: a time column and a speed "
+        "column, a torque column, or both",
     )
-    i_t = i_v = -1
-    kind = ""
+
+
+def _classify_header(path: Path, header: list[str], line: int) -> _Columns:
+    """The columns of a header row: one time column, and a speed or a torque column or both."""
+    names = tuple(h.strip() for h in header)
+    found = {"time": -1, "speed": -1, "torque": -1}
     for i, name in enumerate(names):
-        key = name.lower()
-        if key in TIME_COLUMNS:
-            role = "time"
-        elif key in SPEED_COLUMNS:
-            role = "speed"
-        elif key in TORQUE_COLUMNS:
-            role = "torque"
-        else:
+        role = _role(path, name, i, line)
+        if found[role] >= 0:
             raise ConfigError(
                 path,
-                name or f"<column {i + 1}>",
-                f"unknown column {name!r} in the header (line {line})",
-                f"use exactly two columns, named ({accepted}), case-insensitive",
+                name,
+                f"a second {role} column after {names[found[role]]!r} (line {line})",
+                f"keep one {role} column",
             )
-        if role == "time":
-            if i_t >= 0:
-                raise ConfigError(
-                    path, name, f"a second time column (line {line})", "keep one time column"
-                )
-            i_t = i
-        else:
-            if i_v >= 0:
-                raise ConfigError(
-                    path,
-                    name,
-                    f"a second value column after {names[i_v]!r} (line {line})",
-                    "keep one column: either wind speed or torque",
-                )
-            i_v, kind = i, role
-    if i_t < 0:
+        found[role] = i
+    if found["time"] < 0:
         raise ConfigError(
             path,
             "t",
             f"no time column in the header (line {line})",
             f"add a time column named one of {', '.join(TIME_COLUMNS)} (s)",
         )
-    if i_v < 0:
+    if found["speed"] < 0 and found["torque"] < 0:
         raise ConfigError(
             path,
             "v",
@@ -150,7 +187,7 @@ def _classify_header(path: Path, header: list[str], line: int) -> tuple[int, int
             f"add a column named one of {', '.join(SPEED_COLUMNS)} (m/s) or "
             f"{', '.join(TORQUE_COLUMNS)} (N m)",
         )
-    return i_t, i_v, kind
+    return _Columns(found["time"], found["speed"], found["torque"], names)
 
 
 def _data_rows(p: Path) -> list[tuple[int, list[str]]]:
@@ -188,43 +225,25 @@ def _number(p: Path, name: str, cell: str, ln: int) -> float:
     return val
 
 
-@dataclass(frozen=True)
-class _Columns:
-    """Where the time and value columns sit in a record's header, and their names."""
-
-    i_t: int
-    i_v: int
-    kind: str
-    t_name: str
-    v_name: str
-    width: int
-
-
-def _columns(p: Path, head_line: int, header: list[str]) -> _Columns:
-    i_t, i_v, kind = _classify_header(p, header, head_line)
-    names = [h.strip() for h in header]
-    return _Columns(i_t, i_v, kind, names[i_t], names[i_v], len(header))
-
-
 def _samples(
     p: Path, cols: _Columns, rows: list[tuple[int, list[str]]]
-) -> tuple[list[float], list[float], list[int]]:
-    """(times s, values, file lines) of the data rows, each cell checked."""
-    t_vals: list[float] = []
-    v_vals: list[float] = []
+) -> tuple[dict[int, list[float]], list[int]]:
+    """(values by column index, file lines) of the data rows, each cell checked."""
+    used = [i for i in (cols.i_t, cols.i_v, cols.i_q) if i >= 0]
+    vals: dict[int, list[float]] = {i: [] for i in used}
     lines: list[int] = []
     for ln, row in rows:
         if len(row) != cols.width:
             raise ConfigError(
                 p,
-                cols.v_name,
+                cols.names[cols.value],
                 f"line {ln} has {len(row)} fields, the header {cols.width}",
-                "write exactly one time and one value per row",
+                f"write exactly {cols.width} fields per row, as the header names",
             )
-        t_vals.append(_number(p, cols.t_name, row[cols.i_t], ln))
-        v_vals.append(_number(p, cols.v_name, row[cols.i_v], ln))
+        for i in used:
+            vals[i].append(_number(p, cols.names[i], row[i], ln))
         lines.append(ln)
-    return t_vals, v_vals, lines
+    return vals, lines
 
 
 def _check_increasing(p: Path, t_name: str, t: np.ndarray, lines: list[int]) -> None:
@@ -275,15 +294,17 @@ def _check_gaps(
 
 
 def load_wind_record(path: str | Path, max_gap: float | None = None) -> WindRecord:
-    """Read a measured wind record from a CSV file.
+    """Read a wind record from a CSV file.
 
     Format: comma-separated, one header row then one sample per row. Blank lines and lines
-    starting with ``#`` are ignored. The header has exactly two columns, in either order:
-    a time column (s), named one of :data:`TIME_COLUMNS`, and either a wind-speed column (m/s),
-    named one of :data:`SPEED_COLUMNS`, or a torque column (N m), named one of
-    :data:`TORQUE_COLUMNS`. Names are compared case-insensitively after stripping spaces, so
-    ``t,v``, ``time,wind_speed``, ``t,T_d`` and ``Time, Torque`` are all accepted; units in the
-    header (``time [s]``) are not. Times are used as written (not shifted to start at 0).
+    starting with ``#`` are ignored. The header names a time column (s), one of
+    :data:`TIME_COLUMNS`, and a wind-speed column (m/s), one of :data:`SPEED_COLUMNS`, or a
+    torque column (N m), one of :data:`TORQUE_COLUMNS`, or both, in any order. Names are
+    compared case-insensitively after stripping spaces, so ``t,v``, ``time,wind_speed``,
+    ``t,T_d``, ``Time, Torque`` and ``t_s,v_mps,torque`` (what ``lct-opt wind`` writes) are all
+    accepted; units in the header (``time [s]``) are not. Times are used as written (not
+    shifted to start at 0). With a torque column the torque is what the simulator applies; a
+    speed-only record goes through the model's admittance (the module docstring).
 
     Parameters
     ----------
@@ -314,31 +335,78 @@ def load_wind_record(path: str | Path, max_gap: float | None = None) -> WindReco
             "write a header such as 't,v' followed by samples",
         )
     head_line, header = rows[0]
-    cols = _columns(p, head_line, header)
-    t_vals, v_vals, lines = _samples(p, cols, rows[1:])
-    if len(t_vals) < 2:
+    cols = _classify_header(p, header, head_line)
+    vals, lines = _samples(p, cols, rows[1:])
+    t_name = cols.names[cols.i_t]
+    if len(lines) < 2:
         raise ConfigError(
             p,
-            cols.t_name,
-            f"only {len(t_vals)} sample(s)",
+            t_name,
+            f"only {len(lines)} sample(s)",
             "supply a record with at least two samples",
         )
-    t = np.asarray(t_vals)
-    _check_increasing(p, cols.t_name, t, lines)
-    _check_gaps(p, cols.t_name, t, lines, max_gap)
+    t = np.asarray(vals[cols.i_t])
+    _check_increasing(p, t_name, t, lines)
+    _check_gaps(p, t_name, t, lines, max_gap)
+    both = cols.i_q >= 0 and cols.i_v >= 0
     return WindRecord(
         t=t,
-        values=np.asarray(v_vals),
+        values=np.asarray(vals[cols.value]),
         kind=cols.kind,
         path=p,
-        time_column=cols.t_name,
-        value_column=cols.v_name,
+        time_column=t_name,
+        value_column=cols.names[cols.value],
         lines=np.asarray(lines),
+        speed=np.asarray(vals[cols.i_v]) if both else None,
+        speed_column=cols.names[cols.i_v] if both else None,
     )
+
+
+def write_wind_record(
+    path: str | Path,
+    t: np.ndarray,
+    v: np.ndarray,
+    torque: np.ndarray,
+    comments: Sequence[str] = (),
+) -> Path:
+    """Write a record of :data:`RECORD_COLUMNS` that :func:`load_wind_record` reads back exactly.
+
+    Every number is written as the shortest decimal that reads back to the same float, so a
+    replayed torque is the written one to the last bit.
+
+    Parameters
+    ----------
+    path : str or Path
+        The CSV file (written atomically).
+    t : ndarray, (m,)
+        Time, s.
+    v : ndarray, (m,)
+        Free-stream wind speed at the dish, m/s.
+    torque : ndarray, (m,)
+        Torque the simulator applies, N m.
+    comments : sequence of str
+        Lines written first, each after ``# ``.
+    """
+    from lct_opt.io.atomic import atomic_write_text
+
+    cols = [np.asarray(a, dtype=float).ravel() for a in (t, v, torque)]
+    if not (cols[0].size == cols[1].size == cols[2].size):
+        raise ValueError("t, v and torque need one sample each per row")
+    head = "".join(f"# {c}\n" for c in comments) + ",".join(RECORD_COLUMNS) + "\n"
+    body = "".join(
+        f"{a!r},{b!r},{c!r}\n" for a, b, c in zip(*(x.tolist() for x in cols), strict=True)
+    )
+    return atomic_write_text(path, head + body)
+
+
+# ----------------------------------------------------------- replay on the simulation grid
 
 
 def resample_record(record: WindRecord, t_grid: np.ndarray) -> np.ndarray:
     """Linear interpolation of a record onto a simulation grid; never pads.
+
+    A grid time equal to a record time gets that sample exactly (no rounding), so a record
+    written on the simulation grid is replayed to the last bit.
 
     Parameters
     ----------
@@ -357,6 +425,11 @@ def resample_record(record: WindRecord, t_grid: np.ndarray) -> np.ndarray:
         If the record does not cover ``[t_grid[0], t_grid[-1]]``; it names the file, the time
         column, the record's span and the span needed.
     """
+    return resample_values(record, t_grid, record.values)
+
+
+def resample_values(record: WindRecord, t_grid: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """:func:`resample_record` of another column of the record (``values``, one per sample)."""
     tg = np.asarray(t_grid, dtype=float)
     if tg.ndim != 1 or tg.size == 0 or np.any(np.diff(tg) <= 0):
         raise ValueError("t_grid must be a non-empty, strictly increasing 1-D array (s)")
@@ -372,24 +445,8 @@ def resample_record(record: WindRecord, t_grid: np.ndarray) -> np.ndarray:
             f"supply a record covering at least {g0:g}..{g1:g} s (a record is never padded), "
             "or shorten the simulation horizon",
         )
-    return np.interp(np.clip(tg, r0, r1), record.t, record.values)
-
-
-def record_torque(record: WindRecord, t_grid: np.ndarray, k_T: float) -> np.ndarray:
-    """Torque on the grid from a record: a speed record is interpolated, then converted.
-
-    Parameters
-    ----------
-    record : WindRecord
-    t_grid : ndarray, (n,)
-        Grid times, s.
-    k_T : float
-        Conversion factor, N m s^2/m^2 (unused for a torque record).
-
-    Returns
-    -------
-    ndarray, (n,)
-        T_d, N m (``k_T v |v|`` for a speed record).
-    """
-    vals = resample_record(record, t_grid)
-    return wind_torque(vals, k_T) if record.kind == "speed" else vals
+    out = np.interp(np.clip(tg, r0, r1), record.t, values)
+    k = np.searchsorted(record.t, tg)
+    hit = (k < record.t.size) & (record.t[np.minimum(k, record.t.size - 1)] == tg)
+    out[hit] = values[k[hit]]  # exact samples, whatever interp's rounding
+    return out
