@@ -1,9 +1,9 @@
-"""The analysis subcommands (``analyze rms``, ``analyze freq``, ``analyze report``, ``robust``).
+"""The analysis subcommands (``analyze rms|freq|bands|report``, ``robust``).
 
 Owns their argument parsers and thin handlers returning exit codes; the analysis results
 set is :func:`lct_opt.studies.analysis.write_analysis_results`. No numerics here: every
 number comes from lct_opt.analysis.stationary,
-lct_opt.analysis.frequency and lct_opt.analysis.robust. Wire it in with
+lct_opt.analysis.frequency, lct_opt.analysis.bands and lct_opt.analysis.robust. Wire it in with
 ``register(subparsers)`` from ``lct_opt.cli.main.build_parser``.
 """
 
@@ -12,7 +12,13 @@ from __future__ import annotations
 import argparse
 import math
 
-from lct_opt.cli.common import add_model_options, emit, load_model_arg, positive_int
+from lct_opt.cli.common import (
+    add_model_options,
+    default_out,
+    emit,
+    load_model_arg,
+    positive_int,
+)
 from lct_opt.controllers.catalog import CONTROLLER_NAMES
 from lct_opt.parallel.executors import EXECUTORS
 
@@ -95,6 +101,25 @@ def cmd_analyze_freq(args: argparse.Namespace) -> int:
         lines += ["wrote:"] + [f"  {f}" for f in files]
     emit({"controllers": summaries, "files": files}, args.json, "\n".join(lines))
     return 0 if all(s["stable"] for s in summaries) else 3
+
+
+def cmd_analyze_bands(args: argparse.Namespace) -> int:
+    """``lct-opt analyze bands``: the error variance by frequency band, without and with the
+    admittance."""
+    from lct_opt.report.bands import bands_markdown
+    from lct_opt.studies.bands import write_band_study
+
+    model = load_model_arg(args)
+    sc = _scenarios(args.scenario)
+    if len(sc) != 1:
+        from lct_opt.io.errors import LctOptError
+
+        raise LctOptError("analyze bands: give one scenario (--scenario v15-a6), not 'all'")
+    out = args.out or default_out("analysis", "bands")
+    rows, files = write_band_study(out, model, sc[0], args.gains or (), args.hinf, args.force)
+    text = bands_markdown(rows) + "wrote:\n" + "\n".join(f"  {f}" for f in files)
+    emit({"rows": [r.as_dict() for r in rows], "files": [str(f) for f in files]}, args.json, text)
+    return 0 if all(r.stable for r in rows) else 3
 
 
 def _robust_text(results) -> list[str]:
@@ -207,7 +232,7 @@ def _executor_args(p: argparse.ArgumentParser) -> None:
 
 
 def register(subparsers) -> None:
-    """Add ``analyze {rms,freq,report}`` and ``robust`` to an argparse subparsers object.
+    """Add ``analyze {rms,freq,bands,report}`` and ``robust`` to an argparse subparsers object.
 
     Parameters
     ----------
@@ -252,6 +277,26 @@ def register(subparsers) -> None:
     p.add_argument("--dt", type=float, default=1e-3, help="loop step, s")
     p.add_argument("--out", default=None, help="write the Bode figure and margins table here")
     p.set_defaults(func=cmd_analyze_freq)
+
+    p = asub.add_parser(
+        "bands", help="error variance by frequency band, without and with the admittance"
+    )
+    _common(p)
+    p.add_argument("--scenario", default=None, help="scenario name or file (default v15-a6)")
+    p.add_argument(
+        "--gains",
+        nargs="+",
+        action="extend",
+        default=None,
+        metavar="F",
+        help="gain sets for the LQR-DOB rows: a tuned JSON set replaces its controller's row, "
+        "a TOML set both LQR-DOB rows (default: the shipped default gains; P and H-inf always "
+        "run with them)",
+    )
+    p.add_argument(
+        "--out", default=None, help="write bands.md/.csv/.json here (default out/analysis/bands)"
+    )
+    p.set_defaults(func=cmd_analyze_bands)
 
     p = asub.add_parser("report", help="write the analysis results under a directory")
     _common(p)

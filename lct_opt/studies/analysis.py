@@ -1,4 +1,5 @@
-"""The analysis results set: exact against simulated RMS, margins and robustness, on disk.
+"""The analysis results set: exact against simulated RMS, margins, error bands and robustness,
+on disk.
 
 Owns which analyses make up ``lct-opt analyze report``. Rendering is in lct_opt.report.
 """
@@ -34,7 +35,10 @@ def write_analysis_results(
     the nine scenarios, as CSV and Markdown with the Monte Carlo standard errors and z-values;
     (b) ``frequency/``: the Bode figure of S, T and T_d -> e and the margins table;
     (c) ``robust/``: the plant Monte Carlo of each given gain set and of the defaults
-    (Markdown, CSV, box plots).
+    (Markdown, CSV, box plots);
+    (d) ``bands/``: the error variance by frequency band at v15-a6, without and with the
+    admittance, for P and H-inf with the default gains and the LQR-DOB controllers with the
+    given gain sets (:func:`lct_opt.studies.bands.band_sources`).
 
     Parameters
     ----------
@@ -43,7 +47,7 @@ def write_analysis_results(
     seeds : int
         Wind seeds per cell of (a).
     gains : sequence of path
-        Gain sets compared against the defaults in (c) (TOML or JSON).
+        Gain sets compared against the defaults in (c) and (d) (TOML or JSON).
     spec : path, optional
         Robustness spec; ``tuning/robust.toml`` by default.
     n_samples : int, optional
@@ -68,6 +72,7 @@ def write_analysis_results(
     from lct_opt.report.frequency import write_frequency_report
     from lct_opt.report.robust import write_robust_report
     from lct_opt.report.stationary import comparison_tables
+    from lct_opt.studies.bands import write_band_study
 
     out = Path(out_dir)
     opts = executor or ExecutorOptions(kind="serial")
@@ -108,6 +113,8 @@ def write_analysis_results(
     files.append(
         atomic_write_json(out / "frequency" / "margins.json", [a.summary() for a in analyses])
     )
+
+    files += write_band_study(out / "bands", model, load_scenario("v15-a6"), gains, hinf, force)[1]
 
     rspec = load_robust_spec(spec)
     sources = (
