@@ -71,11 +71,10 @@ def cmd_analyze_rms(args: argparse.Namespace) -> int:
 def cmd_analyze_freq(args: argparse.Namespace) -> int:
     """``lct-opt analyze freq``: margins, S/T, T_d -> e and DOB bandwidth (plots with --out)."""
     from lct_opt.analysis.frequency import analyze_controller
-    from lct_opt.model.params import load_model
     from lct_opt.report.frequency import write_frequency_report
     from lct_opt.tuning.sources import load_gain_sources
 
-    model = load_model(args.model)
+    model = load_model_arg(args)
     sources = load_gain_sources(model, args.gains, args.controller, args.hinf, args.force)
     analyses = [analyze_controller(s.setup, model, args.dt, label=s.label) for s in sources]
     summaries = [a.summary() for a in analyses]
@@ -146,11 +145,10 @@ def cmd_robust(args: argparse.Namespace) -> int:
     from lct_opt.analysis.robust import run_robust
     from lct_opt.analysis.robust_spec import load_robust_spec
     from lct_opt.io.progress import progress_bar
-    from lct_opt.model.params import load_model
     from lct_opt.report.robust import write_robust_report
     from lct_opt.tuning.sources import load_gain_sources
 
-    model = load_model(args.model)
+    model = load_model_arg(args)
     spec = load_robust_spec(args.spec)
     gains_files = args.gains or [None]
     sources = []

@@ -53,7 +53,8 @@ def check_designed_for(K: StateSpaceController, plant: PlantParams, path: str | 
             f"the controller was designed for the plant {str(want)[:12]} of "
             f"{K.designed_for.get('model_file')}, the loaded model's plant is {plant.hash[:12]}",
             "synthesise one for this model (`lct-opt synth --model M --out F`), or leave out "
-            "--hinf so that one is synthesised for it and cached",
+            "--hinf so that one is synthesised for it and cached (a tuned gain set carries the "
+            "controller it was tuned with: re-tune it on this model)",
         )
 
 
@@ -194,7 +195,8 @@ def setup_controller(
         The shipped defaults when omitted.
     hinf : StateSpaceController or path, optional
         The H-inf controller of ``hinf`` controllers; by default the one designed for
-        ``model``'s plant (see :func:`default_hinf`).
+        ``model``'s plant (see :func:`default_hinf`). With ``model`` given, a controller (or
+        file) designed for another plant is refused (:func:`check_designed_for`).
     sampling : Sampling, optional
         Controller rate and sensors; ideal (controller at the plant step) by default.
     n_plant : int
@@ -202,13 +204,23 @@ def setup_controller(
         unmodelled dynamics, whose matrices go to :meth:`ControllerSetup.inputs`).
     model : ModelData, optional
         The nominal model the H-inf controller must be designed for (the shipped one when
-        omitted).
+        omitted; a given controller object is then not checked).
+
+    Raises
+    ------
+    ConfigError
+        A controller designed for another plant than ``model``'s, naming
+        ``designed_for.plant_hash``.
     """
     gains = gains or GainSet()
     needs_hinf = Controller(name).uses_hinf if name in CONTROLLER_NAMES else False
     K = None
-    if needs_hinf:
-        K = hinf if isinstance(hinf, StateSpaceController) else load_hinf(hinf, model)
+    if needs_hinf and isinstance(hinf, StateSpaceController):
+        K = hinf
+        if model is not None:
+            check_designed_for(K, model.plant, K.source or "<H-inf controller>")
+    elif needs_hinf:
+        K = load_hinf(hinf, model)
     structure = LoopStructure.for_controller(
         name, nk=K.A.shape[0] if K is not None else 1, sampling=sampling, n_plant=n_plant
     )

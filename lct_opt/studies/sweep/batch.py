@@ -127,7 +127,7 @@ def run_batch(task: BatchTask) -> BatchOutcome:
         if tc.retune is not None:
             gains, doc = _retune(task, tc)
             retuned = {"params": gains.as_dict(), "gainset": doc}
-        setup = setup_controller(task.controller, gains, task.hinf, task.sampling)
+        setup = setup_controller(task.controller, gains, task.hinf, task.sampling, model=task.model)
         res = simulate(setup, tc.scenario, task.model, list(tc.seeds), options=SIM_OPTIONS)
         sc = res.scores
         results.append(
