@@ -241,7 +241,7 @@ def band_variances(
     Bd: np.ndarray,
     Ce: np.ndarray,
     wind: SampledWind,
-    theta_edges: Sequence[float],
+    theta_edges: Sequence[float] | np.ndarray,
     total: float,
     rtol: float | None = None,
 ) -> np.ndarray:

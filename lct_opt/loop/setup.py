@@ -215,12 +215,13 @@ def setup_controller(
     gains = gains or GainSet()
     needs_hinf = Controller(name).uses_hinf if name in CONTROLLER_NAMES else False
     K = None
-    if needs_hinf and isinstance(hinf, StateSpaceController):
-        K = hinf
-        if model is not None:
-            check_designed_for(K, model.plant, K.source or "<H-inf controller>")
-    elif needs_hinf:
-        K = load_hinf(hinf, model)
+    if needs_hinf:
+        if isinstance(hinf, StateSpaceController):
+            K = hinf
+            if model is not None:
+                check_designed_for(K, model.plant, K.source or "<H-inf controller>")
+        else:
+            K = load_hinf(hinf, model)
     structure = LoopStructure.for_controller(
         name, nk=K.A.shape[0] if K is not None else 1, sampling=sampling, n_plant=n_plant
     )
