@@ -1,10 +1,10 @@
-"""The analysis subcommands (``analyze rms``, ``analyze freq``, ``analyze report``, ``robust``).
+"""The analysis subcommands (``analyze rms|freq|bands|report``, ``robust``).
 
 Owns their argument parsers and thin handlers returning exit codes; the analysis results
 set is :func:`lct_opt.studies.analysis.run_analysis_set`, written by
 :mod:`lct_opt.report.analysis`. No numerics here: every
 number comes from lct_opt.analysis.stationary,
-lct_opt.analysis.frequency and lct_opt.analysis.robust. Wire it in with
+lct_opt.analysis.frequency, lct_opt.analysis.bands and lct_opt.analysis.robust. Wire it in with
 ``register(subparsers)`` from ``lct_opt.cli.main.build_parser``.
 """
 
@@ -13,7 +13,14 @@ from __future__ import annotations
 import argparse
 import math
 
-from lct_opt.cli.common import add_model_options, emit, load_model_arg, positive_int, seed_list
+from lct_opt.cli.common import (
+    add_model_options,
+    default_out,
+    emit,
+    load_model_arg,
+    positive_int,
+    seed_list,
+)
 from lct_opt.controllers.catalog import CONTROLLER_NAMES
 from lct_opt.parallel.executors import EXECUTORS
 
@@ -66,11 +73,10 @@ def cmd_analyze_rms(args: argparse.Namespace) -> int:
 def cmd_analyze_freq(args: argparse.Namespace) -> int:
     """``lct-opt analyze freq``: margins, S/T, T_d -> e and DOB bandwidth (plots with --out)."""
     from lct_opt.analysis.frequency import analyze_controller
-    from lct_opt.model.params import load_model
     from lct_opt.report.frequency import write_frequency_report
     from lct_opt.tuning.sources import load_gain_sources
 
-    model = load_model(args.model)
+    model = load_model_arg(args)
     sources = load_gain_sources(model, args.gains, args.controller, args.hinf, args.force)
     analyses = [analyze_controller(s.setup, model, args.dt, label=s.label) for s in sources]
     summaries = [a.summary() for a in analyses]
@@ -98,6 +104,26 @@ def cmd_analyze_freq(args: argparse.Namespace) -> int:
     return 0 if all(s["stable"] for s in summaries) else 3
 
 
+def cmd_analyze_bands(args: argparse.Namespace) -> int:
+    """``lct-opt analyze bands``: the error variance by frequency band, without and with the
+    admittance."""
+    from lct_opt.report.bands import bands_markdown, write_bands_report
+    from lct_opt.studies.bands import band_study
+
+    model = load_model_arg(args)
+    sc = _scenarios(args.scenario)
+    if len(sc) != 1:
+        from lct_opt.io.errors import LctOptError
+
+        raise LctOptError("analyze bands: give one scenario (--scenario v15-a6), not 'all'")
+    out = args.out or default_out("analysis", "bands")
+    rows = band_study(model, sc[0], args.gains or (), args.hinf, args.force)
+    files = write_bands_report(rows, out, sc[0].dt)
+    text = bands_markdown(rows) + "wrote:\n" + "\n".join(f"  {f}" for f in files)
+    emit({"rows": [r.as_dict() for r in rows], "files": [str(f) for f in files]}, args.json, text)
+    return 0 if all(r.stable for r in rows) else 3
+
+
 def _robust_text(results) -> list[str]:
     lines = []
     for r in results:
@@ -122,11 +148,10 @@ def cmd_robust(args: argparse.Namespace) -> int:
     from lct_opt.analysis.robust import run_robust
     from lct_opt.analysis.robust_spec import load_robust_spec
     from lct_opt.io.progress import progress_bar
-    from lct_opt.model.params import load_model
     from lct_opt.report.robust import write_robust_report
     from lct_opt.tuning.sources import load_gain_sources
 
-    model = load_model(args.model)
+    model = load_model_arg(args)
     spec = load_robust_spec(args.spec)
     gains_files = args.gains or [None]
     sources = []
@@ -209,7 +234,7 @@ def _executor_args(p: argparse.ArgumentParser) -> None:
 
 
 def register(subparsers) -> None:
-    """Add ``analyze {rms,freq,report}`` and ``robust`` to an argparse subparsers object.
+    """Add ``analyze {rms,freq,bands,report}`` and ``robust`` to an argparse subparsers object.
 
     Parameters
     ----------
@@ -254,6 +279,26 @@ def register(subparsers) -> None:
     p.add_argument("--dt", type=float, default=1e-3, help="loop step, s")
     p.add_argument("--out", default=None, help="write the Bode figure and margins table here")
     p.set_defaults(func=cmd_analyze_freq)
+
+    p = asub.add_parser(
+        "bands", help="error variance by frequency band, without and with the admittance"
+    )
+    _common(p)
+    p.add_argument("--scenario", default=None, help="scenario name or file (default v15-a6)")
+    p.add_argument(
+        "--gains",
+        nargs="+",
+        action="extend",
+        default=None,
+        metavar="F",
+        help="gain sets for the LQR-DOB rows: a tuned JSON set replaces its controller's row, "
+        "a TOML set both LQR-DOB rows (default: the shipped default gains; P and H-inf always "
+        "run with them)",
+    )
+    p.add_argument(
+        "--out", default=None, help="write bands.md/.csv/.json here (default out/analysis/bands)"
+    )
+    p.set_defaults(func=cmd_analyze_bands)
 
     p = asub.add_parser("report", help="write the analysis results under a directory")
     _common(p)

@@ -27,12 +27,14 @@ from lct_opt.cli import (
     sweep,
     synth,
     tune,
+    wind,
 )
 from lct_opt.cli.common import EXIT_CODES, EXIT_INTERNAL, EXIT_INTERRUPTED, EXIT_USAGE
 from lct_opt.io.errors import LctOptError
 
 COMMANDS = (
     model,
+    wind,
     simulate,
     synth,
     tune,

@@ -1,8 +1,8 @@
 """The analysis results set on disk: stationary, frequency and robustness reports.
 
 Owns the layout of ``lct-opt analyze report``'s folder (``stationary/``, ``frequency/``,
-``robust/``) and writes an :class:`~lct_opt.studies.analysis.AnalysisSet` into it. Must not
-compute.
+``bands/``, ``robust/``) and writes an :class:`~lct_opt.studies.analysis.AnalysisSet` into
+it. Must not compute.
 """
 
 from __future__ import annotations
@@ -11,6 +11,7 @@ from pathlib import Path
 
 from lct_opt.io.atomic import atomic_write_json, atomic_write_text
 from lct_opt.io.runfile import write_run_file
+from lct_opt.report.bands import write_bands_report
 from lct_opt.report.frequency import write_frequency_report
 from lct_opt.report.robust import write_robust_report
 from lct_opt.report.stationary import comparison_tables
@@ -40,7 +41,7 @@ def stationary_intro(seeds: tuple[int, ...]) -> str:
 
 
 def write_analysis_set(aset: AnalysisSet, out_dir: str | Path) -> list[Path]:
-    """Write the three parts of the set under ``out_dir``; returns the files."""
+    """Write the four parts of the set under ``out_dir``; returns the files."""
     out = Path(out_dir)
     csv_text, md = comparison_tables(aset.cells)
     files = [
@@ -53,6 +54,8 @@ def write_analysis_set(aset: AnalysisSet, out_dir: str | Path) -> list[Path]:
     files.append(
         atomic_write_json(out / "frequency" / "margins.json", [a.summary() for a in aset.frequency])
     )
+    if aset.bands:
+        files += write_bands_report(list(aset.bands), out / "bands", aset.dt)
     robust = out / "robust"
     files += write_robust_report(list(aset.robust), robust)
     files.append(atomic_write_json(robust / "robust.json", [r.to_dict() for r in aset.robust]))

@@ -1,4 +1,4 @@
-"""The analysis results set: exact against simulated RMS, margins and robustness.
+"""The analysis results set: exact against simulated RMS, margins, error bands and robustness.
 
 Owns which analyses make up ``lct-opt analyze report`` and runs them into one typed
 :class:`AnalysisSet`. Must not render: :mod:`lct_opt.report.analysis` writes the set.
@@ -16,6 +16,7 @@ from lct_opt.parallel.executors import ExecutorOptions
 from lct_opt.tuning.sources import GainSource, load_gain_sources
 
 if TYPE_CHECKING:
+    from lct_opt.analysis.bands import ErrorBands
     from lct_opt.analysis.frequency import FrequencyAnalysis
     from lct_opt.analysis.robust_result import RobustResult
     from lct_opt.analysis.validation import ComparisonCell
@@ -23,6 +24,9 @@ if TYPE_CHECKING:
 
 VALIDATION_SEEDS = tuple(range(100, 164))
 """Wind seeds of the exact-against-simulated comparison (64 held-out seeds)."""
+
+BAND_SCENARIO = "v15-a6"
+"""Scenario of the band decomposition (the paper's first Table 5 case)."""
 
 
 @dataclass(frozen=True)
@@ -40,12 +44,19 @@ class AnalysisSet:
         (b) S, T, T_d -> e, margins and DOB bandwidth of the default controllers.
     robust : sequence of RobustResult
         (c) the plant Monte Carlo of the defaults and of each given gain set.
+    bands : sequence of ErrorBands
+        (d) the error variance by frequency band at :data:`BAND_SCENARIO`, without and with
+        the admittance (:func:`lct_opt.studies.bands.band_sources` picks the rows).
+    dt : float
+        Loop step of (d), s.
     """
 
     cells: Sequence[ComparisonCell]
     seeds: tuple[int, ...]
     frequency: Sequence[FrequencyAnalysis]
     robust: Sequence[RobustResult]
+    bands: Sequence[ErrorBands] = ()
+    dt: float = 1e-3
 
 
 def run_analysis_set(
@@ -67,7 +78,7 @@ def run_analysis_set(
     seeds : sequence of int
         Wind seeds per cell of (a).
     gains : sequence of path
-        Gain sets compared against the defaults in (c) (TOML or JSON).
+        Gain sets compared against the defaults in (c) and (d) (TOML or JSON).
     spec : path, optional
         Robustness spec; the shipped ``robust`` by default.
     n_samples : int, optional
@@ -84,6 +95,7 @@ def run_analysis_set(
     from lct_opt.analysis.robust_spec import load_robust_spec
     from lct_opt.analysis.validation import compare_grid
     from lct_opt.model.scenario import list_scenarios, load_scenario
+    from lct_opt.studies.bands import band_study
 
     opts = executor or ExecutorOptions(kind="serial")
     defaults = load_gain_sources(model, None, None, hinf)
@@ -102,7 +114,9 @@ def run_analysis_set(
         run_robust(s.setup, model, rspec, label=s.label, n_samples=n_samples, executor=opts)
         for s in sources
     ]
-    return AnalysisSet(cells, tuple(seeds), frequency, robust)
+    scenario = load_scenario(BAND_SCENARIO)
+    bands = band_study(model, scenario, gains, hinf, force)
+    return AnalysisSet(cells, tuple(seeds), frequency, robust, bands, scenario.dt)
 
 
 def _robust_sources(
