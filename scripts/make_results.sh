@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Regenerate everything under results/ (and the shipped calibration and default H-inf
-# controller) from the shipped inputs, in dependency order. About 8 minutes on a free 2-core
-# machine. Every output goes where --out says; run-dependent facts go to run.json files.
+# controller) from the shipped inputs, in dependency order. About 15 minutes on a free 2-core
+# machine (WITH_RECONSTRUCTION=1 adds the drive-reconstruction study). Every output goes where --out says; run-dependent facts go to run.json files.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 lct-opt model --json > results/model.json
@@ -15,9 +15,13 @@ fi
 lct-opt tune --all --out results/gains
 lct-opt tune --all --spec dob_cpc_p --out results/gains_p
 lct-opt tune --robust --out results/gains
-lct-opt compare --seeds 8 --out results/compare
-lct-opt compare --seeds 8 --tuned results/gains results/gains_p --out results/compare_tuned
+lct-opt compare --seeds 100-163 --out results/compare
+lct-opt compare --seeds 100-163 --tuned results/gains results/gains_p --out results/compare_tuned
+lct-opt compare --protocol paper --seeds 100-163 --out results/compare_paper
 lct-opt sweep sweeps/default.toml --out results/sweeps/default
 lct-opt analyze report --out results/analysis --executor local --gains results/gains/v15-a6.json --gains results/gains/v20-a10.json --gains results/gains/robust.json
 lct-opt embedded --gains results/gains/v15-a6.json results/gains/v20-a10.json results/gains/robust.json --out results/embedded
 lct-opt export-c --gains results/gains/v15-a6.json --rate 1000 --out results/embedded/c_v15-a6 --json > results/embedded/export_c_v15-a6.json
+if [ "${WITH_RECONSTRUCTION:-0}" = 1 ]; then  # the drive-reconstruction study (about an hour)
+  lct-opt reconstruct --seeds 100-131 --out results/reconstruction
+fi
