@@ -46,12 +46,36 @@ def hinf_context(model: ModelData, hinf=None) -> str:
         n = K.A.shape[0]
         return float(abs((K.C @ np.linalg.solve(1j * w * np.eye(n) - K.A, K.B) + K.D)[0, 0]))
 
-    return (
-        f"with the paper's weights the H-inf gain is {gain(0.1):.1f} V/deg at 0.1 rad/s and "
-        f"{gain(1.0):.1f} V/deg at 1 rad/s, below the existing K_p = {model.K_p:g} V/deg, "
-        "so it rejects the slow wind less than P does (its near-integrator at -1e-3 rad/s "
-        "acts only over hundreds of seconds)"
+    g_lo, g_1 = gain(0.1), gain(1.0)
+    side = "below" if g_1 < model.K_p else "above"
+    text = (
+        f"with the paper's weights the H-inf gain is {g_lo:.1f} V/deg at 0.1 rad/s and "
+        f"{g_1:.1f} V/deg at 1 rad/s, {side} the existing K_p = {model.K_p:g} V/deg"
     )
+    if side == "below":
+        text += (
+            ", so it rejects the slow wind less than P does (its near-integrator at -1e-3 "
+            "rad/s acts only over hundreds of seconds)"
+        )
+    lo, peak, f_peak = _torque_response_ratios(model, hinf)
+    return text + (
+        f"; its torque-to-error response is {lo:.2f} times P's at 0.1 rad/s and {peak:.2f} "
+        f"times P's at {f_peak:.2f} Hz, the peak of P's response (the reflector mode)"
+    )
+
+
+def _torque_response_ratios(model: ModelData, hinf) -> tuple[float, float, float]:
+    """|T_d -> e| of the H-inf loop over the P loop at 0.1 rad/s and at P's peak (Hz)."""
+    from lct_opt.analysis.frequency import analyze_controller
+    from lct_opt.loop.setup import setup_controller
+
+    a_p = analyze_controller(setup_controller("p", model=model), model)
+    w_pk = a_p.Td_to_e_peak_frequency
+    omega = np.array([0.1, w_pk])
+    p = analyze_controller(setup_controller("p", model=model), model, omega=omega)
+    h = analyze_controller(setup_controller("hinf", hinf=hinf, model=model), model, omega=omega)
+    r = np.abs(h.Td_to_e) / np.abs(p.Td_to_e)
+    return float(r[0]), float(r[1]), float(w_pk / (2 * np.pi))
 
 
 def judge_claims(cmp: ComparisonResult, hinf_context: str = "") -> list[ClaimVerdict]:
