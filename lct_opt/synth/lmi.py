@@ -1,10 +1,10 @@
-"""H-inf synthesis by LMIs: the entry point and Scherer's general structure; no DF route here.
+"""H-inf synthesis by LMIs on a GeneralizedPlant: the entry point and the choice of structure.
 
 Owns :func:`solve_lmi` (frequency scaling, choice of structure, the independent acceptance
-check) and the ``general`` structure: the full-order output-feedback SDP in Scherer's change of
-variables and the controller reconstruction. Must not call SLICOT, and must not hold the
-disturbance-feedforward route (:mod:`lct_opt.synth.lmi_df`) or LQR by SDP
-(:mod:`lct_opt.synth.lqr_sdp`); the figures of merit come from :mod:`lct_opt.synth.result`.
+check) and the ``general`` structure as one H-inf channel of the multi-objective LMIs. Must
+not call SLICOT, and must not hold the SDPs themselves (:mod:`lct_opt.synth.lmi_multi`, the
+disturbance-feedforward route :mod:`lct_opt.synth.lmi_df`, LQR by SDP
+:mod:`lct_opt.synth.lqr_sdp`); the figures of merit come from :mod:`lct_opt.synth.result`.
 """
 
 from __future__ import annotations
@@ -17,157 +17,49 @@ from typing import Any
 import numpy as np
 
 from lct_opt.io.errors import SynthesisError
-from lct_opt.synth._sdp import SOLVED, load_cvxpy, solve_sdp, sym
+from lct_opt.synth._sdp import load_cvxpy
 from lct_opt.synth.lmi_df import df_applicable, solve_df
+from lct_opt.synth.lmi_multi import Channel, MultiPlant, solve_multi
 from lct_opt.synth.lmi_options import STRUCTURES, LmiOptions, ScaledController
 from lct_opt.synth.lqr_sdp import LqrLmiResult, are_residual, lqr_lmi
 from lct_opt.synth.plant import GeneralizedPlant, check_assumptions
+from lct_opt.synth.region import PoleRegion
 from lct_opt.synth.result import HinfResult, make_result
 
 # --------------------------------------------------------------------------- general route
 
 
-def _scherer_matrix(b: dict[str, np.ndarray], v: tuple[Any, ...], g: Any, cp: Any) -> Any:
-    r"""The bounded-real LMI of Scherer, Gahinet & Chilali (1997) for D22 = 0.
-
-    .. math::
-
-        \begin{bmatrix}
-        AY + YA^T + B_2\hat C + (\cdot)^T & \star & \star & \star \\
-        \hat A + (A + B_2 \hat D C_2)^T & XA + A^TX + \hat B C_2 + (\cdot)^T & \star & \star \\
-        (B_1 + B_2 \hat D D_{21})^T & (X B_1 + \hat B D_{21})^T & -\gamma I & \star \\
-        C_1 Y + D_{12}\hat C & C_1 + D_{12}\hat D C_2 & D_{11} + D_{12}\hat D D_{21} & -\gamma I
-        \end{bmatrix} \prec 0
-
-    ``v`` is (X, Y, A^, B^, C^, D^) and ``g`` the level (a variable or a number).
-    """
-    A, B1, B2, C1, C2 = b["A"], b["B1"], b["B2"], b["C1"], b["C2"]
-    D11, D12, D21 = b["D11"], b["D12"], b["D21"]
-    X, Y, Ah, Bh, Ch, Dh = v
-    nw, nz = B1.shape[1], C1.shape[0]
-    return cp.bmat(
-        [
-            [
-                A @ Y + Y @ A.T + B2 @ Ch + Ch.T @ B2.T,
-                (Ah + (A + B2 @ Dh @ C2).T).T,
-                B1 + B2 @ Dh @ D21,
-                (C1 @ Y + D12 @ Ch).T,
-            ],
-            [
-                Ah + (A + B2 @ Dh @ C2).T,
-                X @ A + A.T @ X + Bh @ C2 + C2.T @ Bh.T,
-                X @ B1 + Bh @ D21,
-                (C1 + D12 @ Dh @ C2).T,
-            ],
-            [
-                (B1 + B2 @ Dh @ D21).T,
-                (X @ B1 + Bh @ D21).T,
-                -g * np.eye(nw),
-                (D11 + D12 @ Dh @ D21).T,
-            ],
-            [C1 @ Y + D12 @ Ch, C1 + D12 @ Dh @ C2, D11 + D12 @ Dh @ D21, -g * np.eye(nz)],
-        ]
+def single_channel(gp: GeneralizedPlant, region: PoleRegion) -> MultiPlant:
+    """The generalized plant as a multi-objective plant with one H-inf channel w -> z."""
+    b = gp.blocks()
+    ch = Channel("hinf", tuple(range(gp.nw)), tuple(range(gp.nz)), None, "hinf")
+    return MultiPlant(
+        b["A"], b["B1"], b["B2"], b["C1"], b["C2"], b["D11"], b["D12"], b["D21"], (ch,), region
     )
 
 
-def _scherer(
-    b: dict[str, np.ndarray], opts: LmiOptions, cp: Any, gamma_fixed: float | None = None
-) -> dict[str, Any]:
-    r"""Full-order output-feedback H-inf SDP in Scherer's change of variables.
-
-    :func:`_scherer_matrix` :math:`\prec 0`, :math:`[[Y, I], [I, X]] \succ 0` and
-    :math:`X, Y \preceq t I,\ t \le \kappa`. Minimises gamma, or at ``gamma_fixed`` the bound
-    t. Returns ``{"status"}`` alone when Clarabel gives no solution.
-    """
-    n, ny, nu = b["A"].shape[0], b["C2"].shape[0], b["B2"].shape[1]
-    X = cp.Variable((n, n), symmetric=True)
-    Y = cp.Variable((n, n), symmetric=True)
-    Ah = cp.Variable((n, n))
-    Bh = cp.Variable((n, ny))
-    Ch = cp.Variable((nu, n))
-    Dh = cp.Variable((nu, ny))
-    g = cp.Variable() if gamma_fixed is None else gamma_fixed
-    t = cp.Variable()
-    eye = np.eye(n)
-    M = _scherer_matrix(b, (X, Y, Ah, Bh, Ch, Dh), g, cp)
-    N = cp.bmat([[Y, eye], [eye, X]])
-    k = 2 * n + b["B1"].shape[1] + b["C1"].shape[0]
-    cons = [
-        sym(M) << -opts.strictness * np.eye(k),
-        sym(N) >> opts.coupling_margin * np.eye(2 * n),
-        X << t * eye,
-        Y << t * eye,
-        t <= opts.bound,
-    ]
-    if gamma_fixed is None and opts.gamma_max is not None:
-        cons.append(g <= opts.gamma_max)
-    obj = cp.Minimize(g) if gamma_fixed is None else cp.Minimize(t)
-    status = solve_sdp(cp.Problem(obj, cons), cp, opts.time_limit_s)
-    if status not in SOLVED or X.value is None:
-        return {"status": status}
-    Xv, Yv = X.value, Y.value
-    Xv, Yv = (Xv + Xv.T) / 2, (Yv + Yv.T) / 2
-    return {
-        "status": status,
-        "gamma": float(g.value if gamma_fixed is None else g),
-        "X": Xv,
-        "Y": Yv,
-        "Ah": Ah.value,
-        "Bh": Bh.value,
-        "Ch": Ch.value,
-        "Dh": Dh.value,
-    }
+def general_scale(A: np.ndarray, opts: LmiOptions) -> float:
+    """Frequency scale of the ``general`` route: the option, else max |eig A| / 10, rad/s."""
+    if opts.frequency_scale is not None:
+        return float(opts.frequency_scale)
+    ev = np.abs(np.linalg.eigvals(A))
+    return float(max(ev.max() / 10.0, 1e-12)) if ev.size else 1.0
 
 
-def _reconstruct(b: dict[str, np.ndarray], s: dict[str, Any]) -> tuple[np.ndarray, ...]:
-    """Controller from the change of variables, with N M^T = I - XY factored by an SVD."""
-    A, B2, C2 = b["A"], b["B2"], b["C2"]
-    X, Y = s["X"], s["Y"]
-    n = A.shape[0]
-    U, sv, Vt = np.linalg.svd(np.eye(n) - X @ Y)
-    if sv[-1] <= 1e-14 * max(sv[0], 1.0):
-        raise SynthesisError(
-            "LMI controller reconstruction: I - XY is singular; raise "
-            "coupling_margin or the back-off"
-        )
-    Nm = U * np.sqrt(sv)[None, :]
-    Mt = np.sqrt(sv)[:, None] * Vt  # M^T
-    Dk = s["Dh"]
-    Ck = np.linalg.solve(Mt.T, (s["Ch"] - Dk @ C2 @ Y).T).T
-    Bk = np.linalg.solve(Nm, s["Bh"] - X @ B2 @ Dk)
-    inner = s["Ah"] - X @ (A + B2 @ Dk @ C2) @ Y - Nm @ Bk @ C2 @ Y - X @ B2 @ Ck @ Mt
-    Ak = np.linalg.solve(Mt.T, np.linalg.solve(Nm, inner).T).T
-    return Ak, Bk, Ck, Dk
-
-
-def _solve_general(
-    b: dict[str, np.ndarray], opts: LmiOptions, cp: Any, notes: list[str]
-) -> ScaledController:
-    """The ``general`` structure: minimise gamma, optionally re-solve backed off, reconstruct."""
-    s = _scherer(b, opts, cp)
-    if "gamma" not in s:
-        lim = "" if opts.gamma_max is None else f" with gamma <= gamma_max = {opts.gamma_max:g}"
-        raise SynthesisError(
-            f"LMI (general): Clarabel returned {s['status']}: the H-inf LMIs are "
-            f"infeasible{lim} within bound {opts.bound:g}, or numerically ill-posed: no "
-            f"stabilizing controller meets the weights at that level. Relax the weights, "
-            f"raise gamma_max or the bound"
-        )
-    gamma_opt = gamma = s["gamma"]
-    if opts.backoff > 1.0:
-        sb = _scherer(b, opts, cp, gamma_fixed=opts.backoff * gamma_opt)
-        if "gamma" in sb:
-            s, gamma = sb, opts.backoff * gamma_opt
-        else:
-            notes.append(f"back-off re-solve failed ({sb['status']}); kept optimum")
-    Ak, Bk, Ck, Dk = _reconstruct(b, s)
-    XY = np.eye(b["A"].shape[0]) - s["X"] @ s["Y"]
-    cond = {
-        "lmi_X_cond": float(np.linalg.cond(s["X"])),
-        "lmi_Y_cond": float(np.linalg.cond(s["Y"])),
-        "lmi_I_minus_XY_cond": float(np.linalg.cond(XY)),
-    }
-    return ScaledController(Ak, Bk, Ck, Dk, gamma=gamma, gamma_opt=gamma_opt, conditioning=cond)
+def _solve_general(gp: GeneralizedPlant, opts: LmiOptions, cp: Any) -> ScaledController:
+    """The ``general`` structure: Scherer's LMIs over re-balanced passes (physical frequency)."""
+    plant = single_channel(gp, opts.region.with_margin(opts.stability_margin))
+    sol = solve_multi(plant, opts, cp, np.eye(gp.n), general_scale(gp.A, opts))
+    Ak, Bk, Ck, Dk = sol.K
+    return ScaledController(
+        Ak,
+        Bk,
+        Ck,
+        Dk,
+        gamma=sol.certificate,
+        gamma_opt=sol.certificate,
+        conditioning=sol.conditioning,
+    )
 
 
 # --------------------------------------------------------------------------- entry point
@@ -182,9 +74,9 @@ def _frequency_scale(gp: GeneralizedPlant, opts: LmiOptions) -> float:
 
 
 def _structure(b0: dict[str, np.ndarray], opts: LmiOptions) -> str:
-    """The structure to solve: ``auto`` resolved, ``df`` checked for applicability."""
+    """The structure to solve: ``auto`` is ``general``; ``df`` checked for applicability."""
     if opts.structure == "auto":
-        return "df" if df_applicable(b0) else "general"
+        return "general"
     if opts.structure == "df" and not df_applicable(b0):
         raise SynthesisError(
             "LMI structure 'df' needs D21 square and invertible and "
@@ -241,25 +133,29 @@ def solve_lmi(gp: GeneralizedPlant, options: LmiOptions | None = None) -> HinfRe
     """
     opts = LmiOptions() if options is None else options
     cp = load_cvxpy()
-    check_assumptions(gp)
     b0 = gp.blocks()
-    alpha = _frequency_scale(gp, opts)
-    b = dict(b0)
-    for key in ("A", "B1", "B2"):
-        b[key] = b0[key] / alpha
     structure = _structure(b0, opts)
     notes: list[str] = []
     t0 = time.perf_counter()
     if structure == "df":
+        check_assumptions(gp)
+        alpha = _frequency_scale(gp, opts)
+        b = dict(b0)
+        for key in ("A", "B1", "B2"):
+            b[key] = b0[key] / alpha
         sol = solve_df(b, opts, cp, notes, alpha)
+        # undo the frequency scaling: K(s) = K_alpha(s / alpha)
+        sol = dataclasses.replace(
+            sol, Ak=alpha * np.atleast_2d(sol.Ak), Bk=alpha * np.atleast_2d(sol.Bk)
+        )
     else:
-        sol = _solve_general(b, opts, cp, notes)
+        alpha = general_scale(gp.A, opts)
+        sol = _solve_general(gp, opts, cp)
     solve_time = time.perf_counter() - t0
-    # undo the frequency scaling: K(s) = K_alpha(s / alpha)
     res = make_result(
         gp,
-        alpha * np.atleast_2d(sol.Ak),
-        alpha * np.atleast_2d(sol.Bk),
+        np.atleast_2d(sol.Ak),
+        np.atleast_2d(sol.Bk),
         np.atleast_2d(sol.Ck),
         np.atleast_2d(sol.Dk),
         gamma=sol.gamma,

@@ -7,11 +7,13 @@ entry point :mod:`lct_opt.synth.lmi` and the disturbance-feedforward route
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from lct_opt.io.errors import ConfigError
+from lct_opt.synth.region import PoleRegion
 
 STRUCTURES = ("auto", "general", "df")
 
@@ -27,10 +29,12 @@ class LmiOptions:
         (X, Y, A^, B^, C^, D^); ``"df"``: the disturbance-feedforward reduction (valid when D21
         is square and invertible and A - B1 D21^-1 C2 is stable: the output-feedback optimum
         equals the full-information one, solved as a one-Lyapunov-matrix LMI and realised with
-        an observer of w); ``"auto"`` picks ``"df"`` when valid, else ``"general"``.
+        an observer of w; its controller cancels every mode of A - B1 D21^-1 C2, so it cannot
+        hold a pole region and fails on the plant's free integrator); ``"auto"`` is
+        ``"general"``.
     frequency_scale : float or None
-        alpha of the exact frequency scaling s -> alpha s (norms are invariant), rad/s; None
-        picks the largest |eigenvalue| of A, which keeps the SDP data of order one.
+        alpha of the exact frequency scaling s -> alpha s (H-inf norms are invariant), rad/s;
+        None picks the largest |eigenvalue| of A (``df``) or a tenth of it (``general``).
     bound : float
         Bound kappa on the Lyapunov variables in the current coordinates (Y <= kappa I) at the
         first pass, 1. Small bounds keep the first SDP well-posed.
@@ -63,6 +67,20 @@ class LmiOptions:
         Raise SynthesisError when no controller passes the independent check; with False the
         best candidate certified at the full-information level is returned, with a note and
         its honest recomputed norm.
+    passes : int
+        ``general`` route: most SDP passes; each re-balances the state coordinates with the
+        X and Y of the previous one (T^T X T = T^-1 Y T^-T diagonal).
+    warmup_passes : int
+        ``general`` route: passes at the first bound before it grows.
+    pass_growth : float
+        ``general`` route: growth of the bound per pass after the warm-up (and its shrink
+        after a failed solve), 1.
+    stability_margin : float
+        ``general`` route: every closed-loop pole satisfies Re s <= -stability_margin, rad/s.
+        With the plant's free integrator kept (no shift), this keeps the loop away from the
+        cancellation the optimum tends to; it must lie below the weights' own poles.
+    region : PoleRegion
+        ``general`` route: an LMI pole region for every closed-loop pole (empty: none).
     """
 
     structure: str = "auto"
@@ -79,6 +97,11 @@ class LmiOptions:
     time_limit_s: float = 30.0
     gamma_max: float | None = None
     require_verified: bool = True
+    passes: int = 16
+    warmup_passes: int = 4
+    pass_growth: float = 2.0
+    stability_margin: float = 1e-4
+    region: PoleRegion = PoleRegion()
 
     def __post_init__(self) -> None:
         if self.structure not in STRUCTURES:
@@ -111,6 +134,15 @@ class LmiOptions:
             )
         if not self.time_limit_s > 0:
             raise ConfigError(None, "time_limit_s", "must be > 0", "give seconds")
+        if self.passes < 1 or self.warmup_passes < 0 or not self.pass_growth >= 1:
+            raise ConfigError(
+                None,
+                "passes",
+                "need passes >= 1, warmup_passes >= 0, pass_growth >= 1",
+                "use passes = 16, warmup_passes = 4, pass_growth = 2",
+            )
+        if not (math.isfinite(self.stability_margin) and self.stability_margin >= 0):
+            raise ConfigError(None, "stability_margin", "must be finite and >= 0 rad/s", "use 1e-4")
 
 
 @dataclass(frozen=True, eq=False)
