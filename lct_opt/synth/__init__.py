@@ -6,7 +6,7 @@ backend stays in its module (slycot in :mod:`.riccati`, cvxpy in :mod:`.lmi`).
 Typical use::
 
     from lct_opt.synth import synthesize
-    res = synthesize("riccati")          # or "lmi"
+    res = synthesize("riccati")          # or "lmi", or "h2hinf"
     res.save("hinf.json")                # A, B, C, D: e [deg] -> u_c [V]
 """
 
@@ -22,7 +22,9 @@ from lct_opt.io.resources import display_path
 from lct_opt.model.params import ModelData, load_model
 from lct_opt.model.plant import build_plant
 from lct_opt.synth.analysis import Margins, NormResult, hinf_norm, lft, loop_margins
+from lct_opt.synth.disturbance import TorqueDisturbance, torque_disturbance_model
 from lct_opt.synth.lmi import LmiOptions, LqrLmiResult, are_residual, lqr_lmi, solve_lmi
+from lct_opt.synth.lmi_plant import GainBound, LmiDesign
 from lct_opt.synth.plant import (
     GeneralizedPlant,
     PlantOptions,
@@ -31,8 +33,10 @@ from lct_opt.synth.plant import (
     mixed_sensitivity,
     shift_integrator,
 )
+from lct_opt.synth.region import PoleRegion
 from lct_opt.synth.result import HinfResult, ReductionResult, make_result, reduce
 from lct_opt.synth.riccati import RiccatiOptions, solve_riccati
+from lct_opt.synth.routes import H2HINF_GAMMA_FACTOR, h2hinf_route, lmi_route
 from lct_opt.synth.weights import (
     DEFAULT_WEIGHTS_FILE,
     HinfWeights,
@@ -41,7 +45,9 @@ from lct_opt.synth.weights import (
     plot_weights,
 )
 
-METHODS = ("riccati", "lmi")
+METHODS = ("riccati", "lmi", "h2hinf")
+DEFAULT_H2_SCENARIO = "v15-a6"
+"""The wind the H2/H-inf route shapes its design with by default (the paper's middle case)."""
 
 
 @dataclass(frozen=True)
@@ -55,12 +61,26 @@ class SynthesisOptions:
     riccati : RiccatiOptions
         Options of the SLICOT route.
     lmi : LmiOptions
-        Options of the LMI route.
+        Options of the LMI routes (``lmi``, ``h2hinf``), which design on the unshifted plant
+        (``plant.integrator_shift`` is the Riccati route's alone).
+    region : PoleRegion
+        LMI routes: the pole region of the closed loop (empty: only the stability margin).
+    gamma_max : float or None
+        ``lmi``: an upper bound on gamma; ``h2hinf``: the bound on the mixed-sensitivity norm
+        (None: :data:`lct_opt.synth.routes.H2HINF_GAMMA_FACTOR` times the Riccati optimum).
+    gain_bound : GainBound or None
+        LMI routes: a controller-gain bound above a frequency.
+    scenario : str
+        ``h2hinf``: the scenario (name or file) whose wind shapes the design.
     """
 
     plant: PlantOptions = field(default_factory=PlantOptions)
     riccati: RiccatiOptions = field(default_factory=RiccatiOptions)
     lmi: LmiOptions = field(default_factory=LmiOptions)
+    region: PoleRegion = field(default_factory=PoleRegion)
+    gamma_max: float | None = None
+    gain_bound: GainBound | None = None
+    scenario: str = DEFAULT_H2_SCENARIO
 
 
 def synthesize(
@@ -73,8 +93,10 @@ def synthesize(
 
     Parameters
     ----------
-    method : {"riccati", "lmi"}
-        SLICOT SB10AD/SB10FD, or the bounded-real-lemma LMIs with cvxpy + Clarabel.
+    method : {"riccati", "lmi", "h2hinf"}
+        SLICOT SB10AD/SB10FD on the shifted plant; the multi-objective LMIs (cvxpy + Clarabel)
+        on the unshifted plant, minimising the mixed-sensitivity H-inf norm (``lmi``) or the
+        H2 norm from the wind torque to the pointing error under an H-inf bound (``h2hinf``).
     weights : HinfWeights or path, optional
         The weights, or a weight file; the shipped ``tuning/hinf_weights.toml`` (seed §4.1)
         when omitted.
@@ -102,8 +124,14 @@ def synthesize(
     opts = SynthesisOptions() if options is None else options
     w = weights if isinstance(weights, HinfWeights) else load_weights(weights)
     m = load_model() if model is None else model
-    gp = build_generalized_plant(w, opts.plant, build_plant(m.plant))
-    res = solve_riccati(gp, opts.riccati) if method == "riccati" else solve_lmi(gp, opts.lmi)
+    pm = build_plant(m.plant)
+    if method == "riccati":
+        res = solve_riccati(build_generalized_plant(w, opts.plant, pm), opts.riccati)
+    elif method == "lmi":
+        design = LmiDesign(opts.region, None, opts.gamma_max, opts.gain_bound)
+        res = lmi_route(w, pm, design, opts.lmi)
+    else:
+        res = _h2hinf(w, m, pm, opts)
     designed_for = {
         "plant_hash": m.plant.hash,
         "model_hash": m.hash,
@@ -112,9 +140,33 @@ def synthesize(
     return dataclasses.replace(res, designed_for=designed_for)
 
 
+def _h2hinf(w: HinfWeights, m: ModelData, pm, opts: SynthesisOptions) -> HinfResult:
+    """The H2/H-inf route, with h2_norm recomputed by the stationary analysis."""
+    from lct_opt.analysis.stationary import stationary_rms
+    from lct_opt.loop.setup import setup_controller
+    from lct_opt.model.scenario import load_scenario
+
+    scenario = load_scenario(opts.scenario)
+    gmax = opts.gamma_max
+    if gmax is None:
+        ric = solve_riccati(build_generalized_plant(w, opts.plant, pm), opts.riccati)
+        gmax = H2HINF_GAMMA_FACTOR * ric.gamma_opt
+    dist = torque_disturbance_model(scenario, m)
+    res = h2hinf_route(w, pm, LmiDesign(opts.region, dist, gmax, opts.gain_bound), opts.lmi)
+    setup = setup_controller("hinf", hinf=res.controller, model=m)
+    st = stationary_rms(setup, m, scenario)
+    return dataclasses.replace(res, h2_norm=float(st.std_linear_arcsec))
+
+
 __all__ = [
+    "DEFAULT_H2_SCENARIO",
     "DEFAULT_WEIGHTS_FILE",
+    "H2HINF_GAMMA_FACTOR",
     "METHODS",
+    "GainBound",
+    "LmiDesign",
+    "PoleRegion",
+    "TorqueDisturbance",
     "StateSpaceController",
     "GeneralizedPlant",
     "HinfResult",
@@ -145,4 +197,7 @@ __all__ = [
     "solve_lmi",
     "solve_riccati",
     "synthesize",
+    "torque_disturbance_model",
+    "h2hinf_route",
+    "lmi_route",
 ]

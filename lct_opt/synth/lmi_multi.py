@@ -139,6 +139,12 @@ class MultiSolution:
     passes : list of dict
         One summary per solved pass (bound, certificate, verified).
     conditioning : dict
+    coordinates : ndarray
+        The state coordinates x = T x~ after the last pass (a warm start for another solve).
+    bound : float
+        The bound after the last pass.
+    starts : tuple of (ndarray, float)
+        Coordinates and bound after each verified pass, latest first (warm starts to retry).
     """
 
     K: tuple[np.ndarray, ...]
@@ -147,6 +153,9 @@ class MultiSolution:
     poles: np.ndarray
     passes: list[dict[str, float]]
     conditioning: dict[str, float]
+    coordinates: np.ndarray
+    bound: float
+    starts: tuple[tuple[np.ndarray, float], ...] = ()
 
 
 # --------------------------------------------------------------------------- the LMIs
@@ -277,7 +286,9 @@ def reconstruct(b: dict[str, np.ndarray], s: dict[str, np.ndarray]) -> tuple[np.
     X, Y = s["X"], s["Y"]
     n = A.shape[0]
     U, sv, Vt = np.linalg.svd(np.eye(n) - X @ Y)
-    if sv[-1] <= 1e-14 * max(sv[0], 1.0):
+    # An ill-conditioned I - XY still gives a usable controller often enough: every candidate
+    # is checked independently, so only an exactly singular one is refused here.
+    if not sv[-1] > 0:
         raise SynthesisError(
             "LMI controller reconstruction: I - XY is singular; raise coupling_margin"
         )
@@ -368,21 +379,33 @@ def _balance(X: np.ndarray, Y: np.ndarray) -> np.ndarray:
 
 
 def _candidate(plant, s, b, scale, opts) -> dict[str, Any]:
-    Ak, Bk, Ck, Dk = reconstruct({k: b[k] for k in ("A", "B2", "C2")}, s)
+    """The pass's controller (physical frequency) and its independent check."""
+    try:
+        Ak, Bk, Ck, Dk = reconstruct({k: b[k] for k in ("A", "B2", "C2")}, s)
+    except (SynthesisError, np.linalg.LinAlgError):
+        return {"K": None, "ok": False, "norms": {}, "poles": np.zeros(0)}
     K = (Ak * scale, Bk * scale, Ck, Dk)
     ok, norms, poles = _verified(plant, K, s["certificate"], opts.verify_rtol)
     return {"K": K, "ok": ok, "norms": norms, "poles": poles}
 
 
 def solve_multi(
-    plant: MultiPlant, opts: LmiOptions, cp: Any, T0: np.ndarray, scale: float
+    plant: MultiPlant,
+    opts: LmiOptions,
+    cp: Any,
+    T0: np.ndarray,
+    scale: float,
+    warm: MultiSolution | None = None,
 ) -> MultiSolution:
     """Minimise the objective channel over re-balanced passes; return the best verified one.
 
     Each pass solves the SDP in state coordinates x = T x~ with X, Y <= t I, t <= bound, then
     re-balances the coordinates with the X and Y found (T^T X T = T^-1 Y T^-T diagonal). The
     bound is held for ``warmup_passes`` and then grows by ``pass_growth`` per pass; a failed
-    solve shrinks it. Stops after ``passes`` passes or three without improvement.
+    solve shrinks it. Stops after ``passes`` passes or, once a candidate is verified, three
+    passes without improvement. With ``warm`` (a solve of the same states without the
+    constraints, or extended to more) the passes start from its
+    coordinates and bound, without warm-up, for at most ``constrained_passes``.
 
     Raises
     ------
@@ -390,34 +413,42 @@ def solve_multi(
         When no pass gives a candidate that passes the independent check.
     """
     T, bound = T0, opts.bound
+    n_pass, warmup = opts.passes, opts.warmup_passes
+    if warm is not None:
+        T, bound, n_pass, warmup = warm.coordinates, warm.bound, opts.constrained_passes, 0
     best: dict[str, Any] | None = None
     passes: list[dict[str, float]] = []
+    starts: list[tuple[np.ndarray, float]] = []
     stalls = 0
-    for it in range(opts.passes):
-        b = _pass_blocks(plant, T, scale)
-        s = _solve_pass(plant, b, scale, bound, opts, cp)
-        if "certificate" not in s or s["status"] != "optimal":
-            passes.append({"bound": bound, "certificate": math.nan, "verified": 0.0})
-            bound = max(bound / opts.pass_growth, 10.0)
-            stalls += 1
-        else:
-            cand = _candidate(plant, s, b, scale, opts)
-            passes.append(
-                {"bound": bound, "certificate": s["certificate"], "verified": float(cand["ok"])}
-            )
-            improved = cand["ok"] and (
-                best is None or s["certificate"] < best["certificate"] * (1 - opts.rescale_rtol)
-            )
-            if improved:
-                best = {**cand, "certificate": s["certificate"], "X": s["X"], "Y": s["Y"]}
-                stalls = 0
-            elif best is not None:
-                stalls += 1
-            T = T @ _balance(s["X"], s["Y"])
-            if it + 1 >= opts.warmup_passes:
-                bound = min(bound * opts.pass_growth, opts.bound_max)
+    for it in range(n_pass):
         if stalls >= 3:
             break
+        b = _pass_blocks(plant, T, scale)
+        s = _solve_pass(plant, b, scale, bound, opts, cp)
+        if "certificate" not in s:
+            passes.append({"bound": bound, "certificate": math.nan, "verified": 0.0})
+            bound = max(bound / opts.pass_growth, 10.0)
+            stalls += best is not None
+            continue
+        cand = _candidate(plant, s, b, scale, opts)
+        passes.append(
+            {"bound": bound, "certificate": s["certificate"], "verified": float(cand["ok"])}
+        )
+        if cand["ok"] and (
+            best is None or s["certificate"] < best["certificate"] * (1 - opts.rescale_rtol)
+        ):
+            best = {**cand, "certificate": s["certificate"], "X": s["X"], "Y": s["Y"]}
+            stalls = 0
+        elif best is not None:
+            stalls += 1
+        if s["status"] == "optimal" or cand["ok"]:
+            # an inaccurate solution whose controller fails the check is no guide to the next
+            # coordinates
+            T = T @ _balance(s["X"], s["Y"])
+        if it + 1 >= warmup:
+            bound = min(bound * opts.pass_growth, opts.bound_max)
+        if cand["ok"]:
+            starts.insert(0, (T, bound))
     if best is None:
         raise SynthesisError(
             f"LMI (general): no pass of {len(passes)} gave a controller that passes the "
@@ -431,4 +462,54 @@ def solve_multi(
         "lmi_passes": float(len(passes)),
         "lmi_coordinates_cond": float(np.linalg.cond(T)),
     }
-    return MultiSolution(best["K"], best["certificate"], best["norms"], best["poles"], passes, cond)
+    return MultiSolution(
+        best["K"],
+        best["certificate"],
+        best["norms"],
+        best["poles"],
+        passes,
+        cond,
+        T,
+        bound,
+        tuple(starts),
+    )
+
+
+def solve_from_starts(
+    plant: MultiPlant,
+    opts: LmiOptions,
+    cp: Any,
+    warm: MultiSolution,
+    scale: float,
+    extend: Any = None,
+    tries: int = 3,
+) -> MultiSolution:
+    """:func:`solve_multi` warm-started from ``warm``'s latest verified passes in turn.
+
+    Parameters
+    ----------
+    extend : callable, optional
+        Maps a start's coordinates to the plant's (for states ``plant`` adds).
+    tries : int
+        How many of the latest starts to try before giving up.
+
+    Raises
+    ------
+    SynthesisError
+        The last start's error when none gives a verified controller.
+    """
+    starts = [(warm.coordinates, warm.bound), *warm.starts][:tries]
+    err: SynthesisError | None = None
+    for T, bound in starts:
+        T = T if extend is None else extend(T)
+        try:
+            return solve_multi(plant, opts, cp, T, scale, warm=_at(warm, T, bound))
+        except SynthesisError as exc:
+            err = exc
+    raise err if err is not None else SynthesisError("LMI (general): no warm start to try")
+
+
+def _at(sol: MultiSolution, T: np.ndarray, bound: float) -> MultiSolution:
+    import dataclasses
+
+    return dataclasses.replace(sol, coordinates=T, bound=bound)

@@ -72,6 +72,9 @@ class LmiOptions:
         X and Y of the previous one (T^T X T = T^-1 Y T^-T diagonal).
     warmup_passes : int
         ``general`` route: passes at the first bound before it grows.
+    constrained_passes : int
+        ``general`` route: most passes of a constrained problem (pole region, H2 objective,
+        gamma or gain bound), which starts from the coordinates of the unconstrained passes.
     pass_growth : float
         ``general`` route: growth of the bound per pass after the warm-up (and its shrink
         after a failed solve), 1.
@@ -81,6 +84,13 @@ class LmiOptions:
         cancellation the optimum tends to; it must lie below the weights' own poles.
     region : PoleRegion
         ``general`` route: an LMI pole region for every closed-loop pole (empty: none).
+    h2_reference_scales : tuple of float
+        H2/H-inf design: the reference r enters scaled by s and z1..z3 leave scaled by 1/s,
+        which leaves the H-inf channel's norm unchanged but shrinks its Lyapunov matrix by
+        s^2. With one Lyapunov matrix for both channels, the H2 certificate also pays for the
+        state energy the reference excites; a smaller s lowers that share until the channels
+        conflict the other way (the torque model's states, observed by z). The scales are
+        tried in turn; the first that gives a verified controller is kept. 1.
     """
 
     structure: str = "auto"
@@ -99,9 +109,11 @@ class LmiOptions:
     require_verified: bool = True
     passes: int = 16
     warmup_passes: int = 4
+    constrained_passes: int = 8
     pass_growth: float = 2.0
     stability_margin: float = 1e-4
     region: PoleRegion = PoleRegion()
+    h2_reference_scales: tuple[float, ...] = (0.3, 1.0, 0.1)
 
     def __post_init__(self) -> None:
         if self.structure not in STRUCTURES:
@@ -134,12 +146,22 @@ class LmiOptions:
             )
         if not self.time_limit_s > 0:
             raise ConfigError(None, "time_limit_s", "must be > 0", "give seconds")
-        if self.passes < 1 or self.warmup_passes < 0 or not self.pass_growth >= 1:
+        if (
+            min(self.passes, self.constrained_passes) < 1
+            or self.warmup_passes < 0
+            or not self.pass_growth >= 1
+        ):
             raise ConfigError(
                 None,
                 "passes",
                 "need passes >= 1, warmup_passes >= 0, pass_growth >= 1",
                 "use passes = 16, warmup_passes = 4, pass_growth = 2",
+            )
+        if not self.h2_reference_scales or not all(
+            math.isfinite(v) and v > 0 for v in self.h2_reference_scales
+        ):
+            raise ConfigError(
+                None, "h2_reference_scales", "need one or more scales > 0", "use (0.3, 1.0, 0.1)"
             )
         if not (math.isfinite(self.stability_margin) and self.stability_margin >= 0):
             raise ConfigError(None, "stability_margin", "must be finite and >= 0 rad/s", "use 1e-4")

@@ -16,6 +16,8 @@ from lct_opt.io.errors import ConfigError
 from lct_opt.synth.weights import WeightSpec
 
 _KEYS = ("alpha", "radius", "sector")
+INSIDE_MARGIN = 0.1
+"""How far inside the region a moved weight pole is put, relative (the LMIs are strict)."""
 _FIX = "write e.g. alpha=0.5,radius=2000,sector=60 (any subset, comma separated)"
 
 
@@ -131,13 +133,15 @@ class PoleRegion:
         tol = rtol * max(1.0, float(np.max(np.abs(p)))) if p.size else 0.0
         return self.violation(p) <= tol
 
-    def real_pole_inside(self, p: float) -> float:
-        """The nearest s = -q (q > 0, rad/s) in the region to a real pole at s = -p."""
+    def real_pole_inside(self, p: float, margin: float = INSIDE_MARGIN) -> float:
+        """A real pole s = -q (rad/s) strictly inside the region, as near as ``margin`` allows
+        to s = -p: ``p`` itself when inside, else ``(1 + margin) alpha`` or
+        ``radius / (1 + margin)``."""
         q = p
-        if self.alpha is not None:
-            q = max(q, self.alpha)
-        if self.radius is not None:
-            q = min(q, self.radius)
+        if self.alpha is not None and q < self.alpha:
+            q = (1.0 + margin) * self.alpha
+        if self.radius is not None and q > self.radius:
+            q = self.radius / (1.0 + margin)
         return q
 
     def as_dict(self) -> dict[str, float | None]:
@@ -148,9 +152,10 @@ def move_weight_pole(spec: WeightSpec, region: PoleRegion) -> WeightSpec:
     """The first-order weight with its pole moved into ``region``, crossover kept.
 
     A weight's pole is a pole of the weighted closed loop that no controller moves. When it
-    lies outside the region, the weight is redrawn with the pole on the region's boundary,
-    keeping the crossover and the asymptote on the crossover's side of the pole: a low-pass
-    weight (pole below crossover) keeps its HFG, a high-pass one keeps its LFG.
+    lies outside the region, the weight is redrawn with the pole just inside the region's
+    boundary (:meth:`PoleRegion.real_pole_inside`), keeping the crossover and the asymptote on
+    the crossover's side of the pole: a low-pass weight (pole below crossover) keeps its HFG,
+    a high-pass one keeps its LFG.
 
     Parameters
     ----------

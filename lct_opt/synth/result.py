@@ -80,6 +80,21 @@ class HinfResult:
     designed_for : dict
         The plant it was designed for: ``plant_hash`` (:attr:`PlantParams.hash`),
         ``model_hash`` and ``model_file`` (as outputs name it).
+    loop_poles : ndarray
+        Poles of the feedback loop the telescope runs: the unshifted 7-state plant with the
+        controller (no weights), rad/s; empty when the plant is not known.
+    h2_norm : float
+        H2/H-inf route: the stationary standard deviation of the pointing error under the
+        design scenario's wind (linearised torque), recomputed by the stationary analysis
+        (discrete Lyapunov solve of the simulated loop), arcsec; nan otherwise.
+    h2_norm_continuous : float
+        The same H2 norm of the continuous design loop (continuous Lyapunov solve), arcsec.
+    h2_bound : float
+        The LMI's certificate on that H2 norm, arcsec (nan when not an H2 design).
+    gamma_max : float
+        The bound imposed on the mixed-sensitivity norm, 1 (nan when none).
+    design : dict
+        The LMI design's extra requests: ``pole_region``, ``gain_bound``, ``scenario``.
     """
 
     controller: StateSpaceController
@@ -101,6 +116,12 @@ class HinfResult:
     options: dict[str, Any] = field(default_factory=dict)
     notes: tuple[str, ...] = ()
     designed_for: dict[str, Any] = field(default_factory=dict)
+    loop_poles: np.ndarray = field(default_factory=lambda: np.zeros(0, complex))
+    h2_norm: float = math.nan
+    h2_norm_continuous: float = math.nan
+    h2_bound: float = math.nan
+    gamma_max: float = math.nan
+    design: dict[str, Any] = field(default_factory=dict)
 
     @property
     def order(self) -> int:
@@ -139,6 +160,12 @@ class HinfResult:
             "options": _jsonable(self.options),
             "notes": list(self.notes),
             "designed_for": dict(self.designed_for),
+            "loop_poles": _pairs(self.loop_poles),
+            "h2_norm": _num(self.h2_norm),
+            "h2_norm_continuous": _num(self.h2_norm_continuous),
+            "h2_bound": _num(self.h2_bound),
+            "gamma_max": _num(self.gamma_max),
+            "design": _jsonable(self.design),
         }
 
     def to_json(self) -> str:
@@ -148,6 +175,22 @@ class HinfResult:
     def save(self, path: str | Path) -> Path:
         """Write the controller file atomically."""
         return self.file_controller().save(path)
+
+
+def _pairs(poles: np.ndarray) -> list[list[float]]:
+    """Poles as [[re, im], ...], rad/s."""
+    return [[float(p.real), float(p.imag)] for p in np.asarray(poles, complex).ravel()]
+
+
+def loop_poles(
+    plant: tuple[np.ndarray, np.ndarray, np.ndarray], K: tuple[np.ndarray, ...]
+) -> np.ndarray:
+    """Poles of u = K(s) e, e = -y around the plant (A, B, C), sorted by real part, rad/s."""
+    Ap, Bp, Cp = plant
+    Ak, Bk, Ck, Dk = K
+    Acl = np.block([[Ap - Bp @ Dk @ Cp, Bp @ Ck], [-Bk @ Cp, Ak]])
+    ev = np.linalg.eigvals(Acl)
+    return ev[np.lexsort((ev.imag, ev.real))]
 
 
 def _num(v: float) -> float | str:
@@ -229,6 +272,7 @@ def make_result(
     cond.update(conditioning)
     cond.update(controller_conditioning(Kp[0]))
     gtrue = true_plant_generalized(gp)
+    lp = np.zeros(0, complex) if gp.plant_true is None else loop_poles(gp.plant_true, Kp)
     stable_true, norm_true = True, math.nan
     gm = pm = wc = math.nan
     if gtrue is not None and gp.plant_true is not None:
@@ -267,6 +311,7 @@ def make_result(
         weights=gp.weights,
         options=options,
         notes=notes,
+        loop_poles=lp,
     )
 
 
