@@ -1,4 +1,4 @@
-"""``lct-opt synth``: H-inf mixed-sensitivity synthesis by the Riccati or the LMI route."""
+"""``lct-opt synth``: H-inf synthesis by the Riccati route, the LMI route, or H2/H-inf by LMIs."""
 
 from __future__ import annotations
 
@@ -32,7 +32,34 @@ def _options(args: argparse.Namespace):
         opts = dataclasses.replace(
             opts, riccati=dataclasses.replace(opts.riccati, backoff=args.backoff)
         )
-    return opts
+    return dataclasses.replace(opts, **_lmi_requests(args))
+
+
+def _lmi_requests(args: argparse.Namespace) -> dict:
+    """The LMI routes' requests: pole region, gamma bound, gain bound, design scenario."""
+    from lct_opt.io.errors import ConfigError
+    from lct_opt.synth import DEFAULT_H2_SCENARIO, GainBound, PoleRegion
+
+    lmi_only = {"--pole-region": args.pole_region, "--gain-bound": args.gain_bound}
+    if args.method == "riccati":
+        given = [k for k, v in lmi_only.items() if v is not None]
+        if given or args.gamma_max is not None:
+            raise ConfigError(
+                None,
+                (given or ["--gamma-max"])[0],
+                "only the LMI routes take it",
+                "use --method lmi or --method h2hinf",
+            )
+    return {
+        "region": PoleRegion() if args.pole_region is None else PoleRegion.parse(args.pole_region),
+        "gamma_max": args.gamma_max,
+        "gain_bound": None if args.gain_bound is None else GainBound.parse(args.gain_bound),
+        "scenario": args.scenario or DEFAULT_H2_SCENARIO,
+    }
+
+
+def _pairs(poles) -> list[list[float]]:
+    return [[float(p.real), float(p.imag)] for p in poles]
 
 
 def _summary(res, out: Path, red) -> dict:
@@ -47,6 +74,14 @@ def _summary(res, out: Path, red) -> dict:
         "phase_margin_deg": d["phase_margin_deg"],
         "crossover_rad_s": d["crossover_rad_s"],
         "order": res.order,
+        "closed_loop_poles": _pairs(res.loop_poles),
+        "pole_region": res.design.get("pole_region"),
+        "gamma_max": res.gamma_max,
+        "h2_norm": res.h2_norm,
+        "h2_norm_continuous": res.h2_norm_continuous,
+        "h2_bound": res.h2_bound,
+        "gain_bound": res.design.get("gain_bound"),
+        "channel_norms": res.design.get("channel_norms"),
         "solve_s": res.solve_time_s,
         "method": res.method,
         "out": str(out),
@@ -62,6 +97,16 @@ def _summary(res, out: Path, red) -> dict:
             "stable": red.stable,
         }
     return summary
+
+
+def _h2_lines(res) -> list[str]:
+    if res.method != "h2hinf":
+        return []
+    return [
+        f"  H2 (wind torque -> pointing error): {res.h2_norm:.6g} arcsec (stationary analysis), "
+        f"{res.h2_norm_continuous:.6g} (continuous), LMI bound {res.h2_bound:.6g}; "
+        f"H-inf {res.hinf_norm:.6g} <= gamma_max {res.gamma_max:.6g}"
+    ]
 
 
 def cmd_synth(args: argparse.Namespace) -> int:
@@ -89,6 +134,7 @@ def cmd_synth(args: argparse.Namespace) -> int:
             f"H-inf ({res.method}): gamma {res.gamma:.6g} (optimal {res.gamma_opt:.6g}), "
             f"closed-loop norm {res.hinf_norm:.6g} (independent check), order {res.order}",
             f"  stable: design loop {res.stable}, unshifted plant {res.stable_true_plant}",
+            *_h2_lines(res),
             f"  gain margin {summary['gain_margin']}, phase margin "
             f"{summary['phase_margin_deg']} deg, crossover {summary['crossover_rad_s']} rad/s",
             f"  solve time {res.solve_time_s:.3f} s; saved {out}",
@@ -101,13 +147,45 @@ def cmd_synth(args: argparse.Namespace) -> int:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("synth", help="H-inf mixed-sensitivity synthesis (Riccati or LMI)")
+    p = sub.add_parser(
+        "synth", help="H-inf mixed-sensitivity synthesis (Riccati or LMI), or H2/H-inf by LMIs"
+    )
     add_model_options(p)
     p.add_argument(
         "--method",
-        choices=["riccati", "lmi"],
+        choices=["riccati", "lmi", "h2hinf"],
         default="riccati",
-        help="SLICOT Riccati (SB10AD) or bounded-real-lemma LMIs (cvxpy + Clarabel)",
+        help="SLICOT Riccati (SB10AD, shifted integrator); multi-objective LMIs (cvxpy + "
+        "Clarabel, the true plant) minimising the H-inf norm (lmi) or the H2 norm from the "
+        "wind torque to the pointing error under an H-inf bound (h2hinf)",
+    )
+    p.add_argument(
+        "--pole-region",
+        default=None,
+        metavar="SPEC",
+        help="LMI routes: closed-loop poles in Re s <= -A, |s| <= R and a sector of half-angle "
+        "DEG around the negative real axis: alpha=A,radius=R,sector=DEG (any subset)",
+    )
+    p.add_argument(
+        "--gamma-max",
+        type=float,
+        default=None,
+        metavar="G",
+        help="lmi: an upper bound on gamma; h2hinf: the bound on the mixed-sensitivity norm "
+        "(default 1.2 x the Riccati optimum)",
+    )
+    p.add_argument(
+        "--gain-bound",
+        default=None,
+        metavar="K@W",
+        help="LMI routes: |K S| <= about K V/deg above W rad/s, through a weighted "
+        "measurement-noise channel (K@0: at every frequency)",
+    )
+    p.add_argument(
+        "--scenario",
+        default=None,
+        metavar="S",
+        help="h2hinf: the scenario whose wind shapes the design (default v15-a6)",
     )
     p.add_argument(
         "--weights",
