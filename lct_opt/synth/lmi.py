@@ -149,6 +149,7 @@ def solve_lmi(gp: GeneralizedPlant, options: LmiOptions | None = None) -> HinfRe
             sol, Ak=alpha * np.atleast_2d(sol.Ak), Bk=alpha * np.atleast_2d(sol.Bk)
         )
     else:
+        check_assumptions(gp, axis=False)
         alpha = general_scale(gp.A, opts)
         sol = _solve_general(gp, opts, cp)
     solve_time = time.perf_counter() - t0

@@ -396,7 +396,9 @@ def build_generalized_plant(
     return scale_plant(gp, opts)
 
 
-def check_assumptions(gp: GeneralizedPlant, rtol: float = 1e-12, axis_tol: float = 1e-8) -> None:
+def check_assumptions(
+    gp: GeneralizedPlant, rtol: float = 1e-12, axis_tol: float = 1e-8, axis: bool = True
+) -> None:
     """Check the standard H-inf assumptions (A2)-(A4) before a solver is called.
 
     Parameters
@@ -406,6 +408,10 @@ def check_assumptions(gp: GeneralizedPlant, rtol: float = 1e-12, axis_tol: float
         Relative singular-value threshold of a rank loss.
     axis_tol : float
         Eigenvalues of A with |Re s| below this count as on the imaginary axis, rad/s.
+    axis : bool
+        Also check the j-omega-axis conditions (A3), (A4). The Riccati route needs them; the
+        LMI route does not (it keeps the plant's free integrator), only the rank
+        conditions (A2).
 
     Raises
     ------
@@ -430,6 +436,8 @@ def check_assumptions(gp: GeneralizedPlant, rtol: float = 1e-12, axis_tol: float
             "rank condition (A2) failed: D21 must have full row rank (every measurement must "
             "carry exogenous noise)"
         )
+    if not axis:
+        return
     n = A.shape[0]
     # (A3)/(A4) can only fail where A has an eigenvalue on the axis (D12, D21 full rank):
     # test there. |Re s| < axis_tol (rad/s) counts as on the axis.

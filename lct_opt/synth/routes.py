@@ -24,8 +24,8 @@ from lct_opt.synth._sdp import load_cvxpy, whiten
 from lct_opt.synth.lmi import general_scale
 from lct_opt.synth.lmi_multi import MultiPlant, MultiSolution, solve_from_starts, solve_multi
 from lct_opt.synth.lmi_options import LmiOptions
-from lct_opt.synth.lmi_plant import LmiDesign, build_multi_plant
-from lct_opt.synth.plant import system_scaling
+from lct_opt.synth.lmi_plant import KEEP_INTEGRATOR, LmiDesign, build_multi_plant
+from lct_opt.synth.plant import build_generalized_plant, check_assumptions, system_scaling
 from lct_opt.synth.region import PoleRegion
 from lct_opt.synth.result import HinfResult, make_result
 from lct_opt.synth.weights import HinfWeights
@@ -76,6 +76,7 @@ def _solve(
     coordinates of the latest verified unconstrained passes in turn.
     """
     cp = load_cvxpy()
+    check_assumptions(build_generalized_plant(weights, KEEP_INTEGRATOR, pm), axis=False)
     plant, judge, notes = build_multi_plant(
         weights, pm, design, opts.stability_margin, reference_scale
     )

@@ -35,6 +35,7 @@ from lct_opt.synth import (
 from lct_opt.synth.analysis import StateSpaceData
 
 ROUTES = ("riccati", "lmi")
+"""The two routes of the shared suite (``h2hinf`` has its own tests, test_lmi_routes.py)."""
 
 # ----------------------------------------------------------------------------- problems
 
@@ -75,10 +76,21 @@ PROBLEMS = {
 }
 
 
+KEEP_INTEGRATOR = PlantOptions(integrator_shift=0.0)
+"""The LMI route designs on the true plant: the free integrator kept (no shift)."""
+
+PROBLEMS_UNSHIFTED = {
+    "textbook": lambda: textbook_plant(),
+    "lct-paper": lambda: build_generalized_plant(HinfWeights.paper(), KEEP_INTEGRATOR),
+    "lct-mild-W2": lambda: build_generalized_plant(mild_weights(), KEEP_INTEGRATOR),
+}
+
+
 @cache
 def solved(route: str, problem: str):
-    gp = PROBLEMS[problem]()
-    return solve_riccati(gp) if route == "riccati" else solve_lmi(gp)
+    if route == "riccati":
+        return solve_riccati(PROBLEMS[problem]())
+    return solve_lmi(PROBLEMS_UNSHIFTED[problem]())
 
 
 CASES = [(r, p) for p in PROBLEMS for r in ROUTES]
@@ -120,10 +132,7 @@ def test_lmi_gamma_matches_riccati(problem: str) -> None:
     assert lmi.gamma == pytest.approx(ric.gamma_opt, rel=0.02)
 
 
-@pytest.mark.parametrize(
-    ("route", "problem"),
-    [("riccati", "lct-paper"), ("riccati", "lct-mild-W2"), ("lmi", "lct-mild-W2")],
-)
+@pytest.mark.parametrize(("route", "problem"), [c for c in CASES if c[1] != "textbook"])
 def test_controller_stabilizes_unshifted_plant(route: str, problem: str) -> None:
     res = solved(route, problem)
     assert res.stable_true_plant
@@ -132,16 +141,14 @@ def test_controller_stabilizes_unshifted_plant(route: str, problem: str) -> None
     assert 3.0 < res.crossover < 8.0
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason=(
-        "known limitation: the LMI route realises the disturbance-feedforward controller with an "
-        "observer of r that copies the shifted plant and never corrects its integrator mode, so "
-        "with the unshifted plant the loop has a slow unstable pole (about +0.03 rad/s)"
-    ),
-)
-def test_lmi_paper_controller_stabilizes_unshifted_plant() -> None:
-    assert solved("lmi", "lct-paper").stable_true_plant
+def test_lmi_paper_loop_poles_are_those_of_the_true_plant() -> None:
+    # The LMI route designs on the unshifted plant, so its design loop is the true one: the
+    # loop poles (7-state plant with the controller) are stable, and the slowest lies to the
+    # left of the stability margin Re s <= -1e-4 rad/s that every closed-loop pole obeys.
+    res = solved("lmi", "lct-paper")
+    assert res.stable_true_plant and res.hinf_norm_true_plant == pytest.approx(res.hinf_norm)
+    assert res.loop_poles.size == 7 + res.order
+    assert res.loop_poles.real.max() <= -1e-4 * (1 - 1e-6)
 
 
 def test_controller_maps_deg_to_volts() -> None:

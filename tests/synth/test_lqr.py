@@ -128,11 +128,11 @@ def test_zero_W2_violates_D12_rank(route: str) -> None:
         ROUTES[route](build_generalized_plant(w))
 
 
-@pytest.mark.parametrize("route", list(ROUTES))
-def test_unshifted_integrator_violates_jw_axis_condition(route: str) -> None:
+def test_unshifted_integrator_violates_jw_axis_condition() -> None:
+    # The Riccati route needs (A4); the LMI route keeps the free integrator (test_hinf.py).
     gp = build_generalized_plant(HinfWeights.paper(), PlantOptions(integrator_shift=0.0))
     with pytest.raises(SynthesisError, match=r"j-omega-axis rank condition \(A4\)"):
-        ROUTES[route](gp)
+        ROUTES["riccati"](gp)
 
 
 def _scalar_dgkf() -> GeneralizedPlant:
