@@ -109,10 +109,26 @@ def _h2_lines(res) -> list[str]:
     ]
 
 
+def cmd_tables(args: argparse.Namespace) -> int:
+    """``lct-opt synth --tables``: the LMI results set (region costs, H2/H-inf under wind)."""
+    from lct_opt.io.runfile import write_run_file
+    from lct_opt.studies.lmi import write_lmi_results
+
+    out = Path(args.out) if args.out else default_out("synth_lmi")
+    files, walls = write_lmi_results(
+        out, load_model_arg(args), args.scenario or "v15-a6", args.samples, args.simulate
+    )
+    files.append(write_run_file(out, "synth --tables", walls))
+    emit({"files": [str(f) for f in files]}, args.json, "\n".join(f"wrote {f}" for f in files))
+    return EXIT_OK
+
+
 def cmd_synth(args: argparse.Namespace) -> int:
     from lct_opt.synth import plot_weights, reduce, synthesize
     from lct_opt.synth.weights import load_weights
 
+    if args.tables:
+        return cmd_tables(args)
     model = load_model_arg(args)
     weights = load_weights(args.weights)
     res = synthesize(args.method, weights, _options(args), model=model)
@@ -160,6 +176,39 @@ def register(sub: argparse._SubParsersAction) -> None:
         "wind torque to the pointing error under an H-inf bound (h2hinf)",
     )
     p.add_argument(
+        "--weights",
+        default=None,
+        metavar="F",
+        help="weights file (default: the paper's, shipped as hinf_weights)",
+    )
+    p.add_argument(
+        "--out", default=None, metavar="F", help="controller file (default out/hinf_<method>.json)"
+    )
+    p.add_argument(
+        "--reduce",
+        type=nonneg_int,
+        default=0,
+        metavar="N",
+        help="also report a balanced truncation to this order",
+    )
+    p.add_argument(
+        "--backoff",
+        type=float,
+        default=None,
+        help="gamma back-off factor of the Riccati route (default 1.02)",
+    )
+    p.add_argument(
+        "--time-limit", type=float, default=None, metavar="S", help="solver time limit, s"
+    )
+    p.add_argument("--plot-weights", default=None, metavar="F.png", help="Bode plot of W1 and W3")
+    _add_lmi_options(p)
+    _add_table_options(p)
+    p.set_defaults(func=cmd_synth)
+
+
+def _add_lmi_options(p: argparse.ArgumentParser) -> None:
+    """The LMI routes' requests."""
+    p.add_argument(
         "--pole-region",
         default=None,
         metavar="SPEC",
@@ -187,30 +236,26 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="S",
         help="h2hinf: the scenario whose wind shapes the design (default v15-a6)",
     )
+
+
+def _add_table_options(p: argparse.ArgumentParser) -> None:
+    """The results set of the LMI routes."""
     p.add_argument(
-        "--weights",
+        "--tables",
+        action="store_true",
+        help="write the LMI results set under --out (default out/synth_lmi): the gamma cost "
+        "of pole regions and the H2/H-inf controller's stationary RMS and Monte Carlo "
+        "stability against P and the H-inf controllers, alone and inside DOB-CPC",
+    )
+    p.add_argument(
+        "--samples",
+        type=int,
         default=None,
-        metavar="F",
-        help="weights file (default: the paper's, shipped as hinf_weights)",
-    )
-    p.add_argument(
-        "--out", default=None, metavar="F", help="controller file (default out/hinf_<method>.json)"
-    )
-    p.add_argument(
-        "--reduce",
-        type=nonneg_int,
-        default=0,
         metavar="N",
-        help="also report a balanced truncation to this order",
+        help="--tables: plants of the Monte Carlo (default: the shipped spec's)",
     )
     p.add_argument(
-        "--backoff",
-        type=float,
-        default=None,
-        help="gamma back-off factor of the Riccati route (default 1.02)",
+        "--simulate",
+        action="store_true",
+        help="--tables: also run the compiled simulator in the Monte Carlo (slow)",
     )
-    p.add_argument(
-        "--time-limit", type=float, default=None, metavar="S", help="solver time limit, s"
-    )
-    p.add_argument("--plot-weights", default=None, metavar="F.png", help="Bode plot of W1 and W3")
-    p.set_defaults(func=cmd_synth)

@@ -450,12 +450,7 @@ def solve_multi(
         if cand["ok"]:
             starts.insert(0, (T, bound))
     if best is None:
-        raise SynthesisError(
-            f"LMI (general): no pass of {len(passes)} gave a controller that passes the "
-            f"independent check (last status {passes[-1] if passes else 'none'}); the LMIs are "
-            f"infeasible (a pole region, gamma_max or channel bound too tight) or too badly "
-            f"conditioned. Relax the constraints, or try another frequency_scale"
-        )
+        raise _no_candidate(passes)
     cond = {
         "lmi_X_cond": float(np.linalg.cond(best["X"])),
         "lmi_Y_cond": float(np.linalg.cond(best["Y"])),
@@ -472,6 +467,15 @@ def solve_multi(
         T,
         bound,
         tuple(starts),
+    )
+
+
+def _no_candidate(passes: list[dict[str, float]]) -> SynthesisError:
+    return SynthesisError(
+        f"LMI (general): no pass of {len(passes)} gave a controller that passes the "
+        f"independent check (last {passes[-1] if passes else 'none'}); the LMIs are "
+        f"infeasible (a pole region, gamma_max or channel bound too tight) or too badly "
+        f"conditioned. Relax the constraints, or try another frequency_scale"
     )
 
 

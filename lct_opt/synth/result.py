@@ -218,6 +218,12 @@ def _jsonable(x: Any) -> Any:
 # --------------------------------------------------------------------------- verification
 
 
+UNSTABLE_NOTE = (
+    "the controller does NOT stabilize the unshifted plant (closed loop with the free "
+    "integrator has a pole with Re s >= 0): do not simulate it"
+)
+
+
 def true_plant_generalized(gp: GeneralizedPlant) -> GeneralizedPlant | None:
     """The generalized plant rebuilt around the unshifted plant (None if not available)."""
     if gp.plant_true is None or gp.weights is None:
@@ -286,12 +292,7 @@ def make_result(
         mg: Margins = loop_margins(L)
         gm, pm, wc = mg.gain_margin, mg.phase_margin_deg, mg.crossover
     K = StateSpaceController(*Kp, source=f"synthesized ({method})")
-    if not stable_true:
-        notes = (
-            *notes,
-            "the controller does NOT stabilize the unshifted plant (closed loop "
-            "with the free integrator has a pole with Re s >= 0): do not simulate it",
-        )
+    notes = notes if stable_true else (*notes, UNSTABLE_NOTE)
     return HinfResult(
         controller=K,
         gamma=float(gamma),
