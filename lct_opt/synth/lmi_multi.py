@@ -119,7 +119,8 @@ class MultiPlant:
         C = np.vstack([self.C1, self.C2])
         nu, ny = self.B2.shape[1], self.C2.shape[0]
         D = np.block([[self.D11, self.D12], [self.D21, np.zeros((ny, nu))]])
-        return lft(self.A, B, C, D, *K, nu, ny)
+        Ak, Bk, Ck, Dk = K
+        return lft(self.A, B, C, D, Ak, Bk, Ck, Dk, nu, ny)
 
 
 @dataclass(frozen=True, eq=False)
@@ -250,8 +251,9 @@ def _constraints(
     for c in plant.channels:
         cb = {k: b[f"{c.name}:{k}"] for k in ("B", "C", "D11", "D12", "D21")}
         free = c.level is None
+        level = 0.0 if c.level is None else float(c.level)
         if c.kind == "hinf":
-            g = cp.Variable() if free else c.level
+            g: Any = cp.Variable() if free else level
             M = _hinf_lmi(b, cb, v, g, cp)
             cons.append(sym(M) << -eps * np.eye(M.shape[0]))
             if free:
@@ -270,7 +272,7 @@ def _constraints(
             if free:
                 obj_var, factor = nu_bound, scale
             else:
-                cons.append(nu_bound <= c.level**2 / scale)
+                cons.append(nu_bound <= level**2 / scale)
     for R in _region_lmis(b, v, plant.region, scale, cp):
         cons.append(sym(R) << -eps * np.eye(R.shape[0]))
     eye = np.eye(n)

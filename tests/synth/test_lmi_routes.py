@@ -195,3 +195,19 @@ def test_torque_model_resamples_to_the_stationary_wind() -> None:
     # linearised torque: std = 2 k_T vbar sigma_gust
     expected = 2 * m.wind.k_T * sc.mean_speed * sw.gust_std
     assert td.torque_std == pytest.approx(expected, rel=1e-9)
+
+
+def test_cli_prints_region_poles_and_gamma(tmp_path, capsys) -> None:
+    import json
+
+    from lct_opt.cli.main import main
+
+    out = tmp_path / "k.json"
+    argv = ["synth", "--method", "lmi", "--pole-region", "alpha=0.5", "--json", "--out", str(out)]
+    assert main(argv) == 0
+    doc = json.loads(capsys.readouterr().out)
+    poles = np.array([complex(re, im) for re, im in doc["closed_loop_poles"]])
+    assert PoleRegion(alpha=0.5).contains(poles) and doc["stable_true_plant"]
+    assert doc["hinf_norm"] == pytest.approx(lct("lmi", "alpha=0.5").hinf_norm, rel=1e-9)
+    assert doc["h2_norm"] is None  # strict JSON: no H2 figures outside h2hinf
+    assert out.is_file()
