@@ -1,4 +1,4 @@
-"""``lct-opt synth``: H-inf mixed-sensitivity synthesis by the Riccati or the LMI route."""
+"""``lct-opt synth``: H-inf synthesis by the Riccati route, the LMI route, or H2/H-inf by LMIs."""
 
 from __future__ import annotations
 
@@ -32,7 +32,34 @@ def _options(args: argparse.Namespace):
         opts = dataclasses.replace(
             opts, riccati=dataclasses.replace(opts.riccati, backoff=args.backoff)
         )
-    return opts
+    return dataclasses.replace(opts, **_lmi_requests(args))
+
+
+def _lmi_requests(args: argparse.Namespace) -> dict:
+    """The LMI routes' requests: pole region, gamma bound, gain bound, design scenario."""
+    from lct_opt.io.errors import ConfigError
+    from lct_opt.synth import DEFAULT_H2_SCENARIO, GainBound, PoleRegion
+
+    lmi_only = {"--pole-region": args.pole_region, "--gain-bound": args.gain_bound}
+    if args.method == "riccati":
+        given = [k for k, v in lmi_only.items() if v is not None]
+        if given or args.gamma_max is not None:
+            raise ConfigError(
+                None,
+                (given or ["--gamma-max"])[0],
+                "only the LMI routes take it",
+                "use --method lmi or --method h2hinf",
+            )
+    return {
+        "region": PoleRegion() if args.pole_region is None else PoleRegion.parse(args.pole_region),
+        "gamma_max": args.gamma_max,
+        "gain_bound": None if args.gain_bound is None else GainBound.parse(args.gain_bound),
+        "scenario": args.scenario or DEFAULT_H2_SCENARIO,
+    }
+
+
+def _pairs(poles) -> list[list[float]]:
+    return [[float(p.real), float(p.imag)] for p in poles]
 
 
 def _summary(res, out: Path, red) -> dict:
@@ -47,6 +74,15 @@ def _summary(res, out: Path, red) -> dict:
         "phase_margin_deg": d["phase_margin_deg"],
         "crossover_rad_s": d["crossover_rad_s"],
         "order": res.order,
+        "closed_loop_poles": _pairs(res.loop_poles),
+        "pole_region": res.design.get("pole_region"),
+        "gamma_max": res.gamma_max,
+        "h2_norm": res.h2_norm,
+        "h2_norm_continuous": res.h2_norm_continuous,
+        "h2_bound": res.h2_bound,
+        "gain_bound": res.design.get("gain_bound"),
+        "channel_norms": res.design.get("channel_norms"),
+        "solve_s": res.solve_time_s,
         "method": res.method,
         "out": str(out),
         "conditioning": d["conditioning"],
@@ -63,11 +99,39 @@ def _summary(res, out: Path, red) -> dict:
     return summary
 
 
+def _h2_lines(res) -> list[str]:
+    if res.method != "h2hinf":
+        return []
+    return [
+        f"  H2 (wind torque -> pointing error): {res.h2_norm:.6g} arcsec (stationary analysis), "
+        f"{res.h2_norm_continuous:.6g} (continuous), LMI bound {res.h2_bound:.6g}; "
+        f"H-inf {res.hinf_norm:.6g} <= gamma_max {res.gamma_max:.6g}"
+    ]
+
+
+def cmd_tables(args: argparse.Namespace) -> int:
+    """``lct-opt synth --tables``: the LMI results set (region costs, H2/H-inf under wind)."""
+    from lct_opt.io.runfile import write_run_file
+    from lct_opt.report.lmi import write_lmi_tables
+    from lct_opt.studies.lmi import run_lmi_tables
+
+    out = Path(args.out) if args.out else default_out("synth_lmi")
+    tables = run_lmi_tables(
+        load_model_arg(args), args.scenario or "v15-a6", args.samples, args.simulate
+    )
+    files = write_lmi_tables(tables, out)
+    files.append(write_run_file(out, "synth --tables", tables.walls))
+    emit({"files": [str(f) for f in files]}, args.json, "\n".join(f"wrote {f}" for f in files))
+    return EXIT_OK
+
+
 def cmd_synth(args: argparse.Namespace) -> int:
     from lct_opt.io.runfile import write_run_file
     from lct_opt.synth import plot_weights, reduce, synthesize
     from lct_opt.synth.weights import load_weights
 
+    if args.tables:
+        return cmd_tables(args)
     model = load_model_arg(args)
     weights = load_weights(args.weights)
     res = synthesize(args.method, weights, _options(args), model=model)
@@ -95,6 +159,7 @@ def cmd_synth(args: argparse.Namespace) -> int:
             f"H-inf ({res.method}): gamma {res.gamma:.6g} (optimal {res.gamma_opt:.6g}), "
             f"closed-loop norm {res.hinf_norm:.6g} (independent check), order {res.order}",
             f"  stable: design loop {res.stable}, unshifted plant {res.stable_true_plant}",
+            *_h2_lines(res),
             f"  gain margin {summary['gain_margin']}, phase margin "
             f"{summary['phase_margin_deg']} deg, crossover {summary['crossover_rad_s']} rad/s",
             f"  solve time {res.solve_time_s:.3f} s; saved {out}",
@@ -107,13 +172,17 @@ def cmd_synth(args: argparse.Namespace) -> int:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("synth", help="H-inf mixed-sensitivity synthesis (Riccati or LMI)")
+    p = sub.add_parser(
+        "synth", help="H-inf mixed-sensitivity synthesis (Riccati or LMI), or H2/H-inf by LMIs"
+    )
     add_model_options(p)
     p.add_argument(
         "--method",
-        choices=["riccati", "lmi"],
+        choices=["riccati", "lmi", "h2hinf"],
         default="riccati",
-        help="SLICOT Riccati (SB10AD) or bounded-real-lemma LMIs (cvxpy + Clarabel)",
+        help="SLICOT Riccati (SB10AD, shifted integrator); multi-objective LMIs (cvxpy + "
+        "Clarabel, the true plant) minimising the H-inf norm (lmi) or the H2 norm from the "
+        "wind torque to the pointing error under an H-inf bound (h2hinf)",
     )
     p.add_argument(
         "--weights",
@@ -141,4 +210,61 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--time-limit", type=float, default=None, metavar="S", help="solver time limit, s"
     )
     p.add_argument("--plot-weights", default=None, metavar="F.png", help="Bode plot of W1 and W3")
+    _add_lmi_options(p)
+    _add_table_options(p)
     p.set_defaults(func=cmd_synth)
+
+
+def _add_lmi_options(p: argparse.ArgumentParser) -> None:
+    """The LMI routes' requests."""
+    p.add_argument(
+        "--pole-region",
+        default=None,
+        metavar="SPEC",
+        help="LMI routes: closed-loop poles in Re s <= -A, |s| <= R and a sector of half-angle "
+        "DEG around the negative real axis: alpha=A,radius=R,sector=DEG (any subset)",
+    )
+    p.add_argument(
+        "--gamma-max",
+        type=float,
+        default=None,
+        metavar="G",
+        help="lmi: an upper bound on gamma; h2hinf: the bound on the mixed-sensitivity norm "
+        "(default 1.2 x the Riccati optimum)",
+    )
+    p.add_argument(
+        "--gain-bound",
+        default=None,
+        metavar="K@W",
+        help="LMI routes: |K S| <= about K V/deg above W rad/s, through a weighted "
+        "measurement-noise channel (K@0: at every frequency)",
+    )
+    p.add_argument(
+        "--scenario",
+        default=None,
+        metavar="S",
+        help="h2hinf: the scenario whose wind shapes the design (default v15-a6)",
+    )
+
+
+def _add_table_options(p: argparse.ArgumentParser) -> None:
+    """The results set of the LMI routes."""
+    p.add_argument(
+        "--tables",
+        action="store_true",
+        help="write the LMI results set under --out (default out/synth_lmi): the gamma cost "
+        "of pole regions and the H2/H-inf controller's stationary RMS and Monte Carlo "
+        "stability against P and the H-inf controllers, alone and inside DOB-CPC",
+    )
+    p.add_argument(
+        "--samples",
+        type=int,
+        default=None,
+        metavar="N",
+        help="--tables: plants of the Monte Carlo (default: the shipped spec's)",
+    )
+    p.add_argument(
+        "--simulate",
+        action="store_true",
+        help="--tables: also run the compiled simulator in the Monte Carlo (slow)",
+    )
