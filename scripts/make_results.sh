@@ -7,7 +7,8 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 lct-opt synth --method riccati --out results/hinf_riccati.json --plot-weights results/hinf_weights.png --json > results/synth_riccati_summary.json
 cp results/hinf_riccati.json lct_opt/data/controllers/hinf_riccati.json  # the shipped default
-lct-opt synth --method lmi --out results/hinf_lmi.json --json > results/synth_lmi_summary.json || true  # see the LMI notes in the README
+lct-opt synth --method lmi --out results/hinf_lmi.json --json > results/synth_lmi_summary.json
+lct-opt synth --tables --out results/synth_lmi --json > /dev/null  # the h2hinf row takes many minutes
 if [ "${SKIP_CALIBRATE:-0}" != 1 ]; then
   lct-opt calibrate --tune --out results/calibration.toml
   cp results/calibration.toml lct_opt/data/calibration.toml  # the shipped calibration
