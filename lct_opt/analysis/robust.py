@@ -257,7 +257,8 @@ def run_robust(
     scenarios : sequence of Scenario, optional
         Overrides the spec's scenario names (e.g. a custom in-memory scenario).
     progress : callable, optional
-        ``progress(done, total)`` after each batch.
+        ``progress(done, total)`` at the start, after each batch and after the nominal plant
+        (the last of the ``total`` units).
 
     Returns
     -------
@@ -272,15 +273,19 @@ def run_robust(
     else:
         ex, own = make_executor(executor or ExecutorOptions(kind="serial")), True
     results: list[SampleResult] = []
+    if progress is not None:
+        progress(0, len(tasks) + 1)
     try:
         for done, part in enumerate(ex.imap(_evaluate_batch, tasks), start=1):
             results.extend(part)
             if progress is not None:
-                progress(done, len(tasks))
+                progress(done, len(tasks) + 1)
     finally:
         if own:
             ex.close()
     nominal = _nominal_result(setup, model, scs, spec.seeds, spec.torque, spec.simulate)
+    if progress is not None:
+        progress(len(tasks) + 1, len(tasks) + 1)
     return RobustResult(
         label=label or setup.name,
         controller=setup.name,

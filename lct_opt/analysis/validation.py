@@ -6,7 +6,7 @@ Owns the Monte Carlo estimate, its z-score and the comparison grid. Must not for
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
@@ -237,6 +237,7 @@ def compare_grid(
     *,
     labels: Sequence[str] | None = None,
     executor=None,
+    progress: Callable[[int, int], None] | None = None,
 ) -> list[ComparisonCell]:
     """Exact stationary RMS against the simulator on a controller x scenario grid.
 
@@ -254,6 +255,8 @@ def compare_grid(
         One per setup; the controller names by default.
     executor : lct_opt.parallel.executors.ExecutorOptions or Executor, optional
         Serial by default.
+    progress : callable, optional
+        ``progress(done, total)`` at the start and after each scenario.
 
     Returns
     -------
@@ -266,8 +269,14 @@ def compare_grid(
     tasks = [_GridTask(tuple(setups), labs, model, sc, tuple(seeds)) for sc in scenarios]
     own = not isinstance(executor, Executor)
     ex = make_executor(executor or ExecutorOptions(kind="serial")) if own else executor
+    parts: list[list[ComparisonCell]] = []
+    if progress is not None:
+        progress(0, len(tasks))
     try:
-        parts = ex.map(_grid_task, tasks)
+        for part in ex.imap(_grid_task, tasks):
+            parts.append(part)
+            if progress is not None:
+                progress(len(parts), len(tasks))
     finally:
         if own:
             ex.close()

@@ -11,7 +11,6 @@ lct_opt.analysis.frequency and lct_opt.analysis.robust. Wire it in with
 from __future__ import annotations
 
 import argparse
-import math
 
 from lct_opt.cli.common import add_model_options, emit, load_model_arg, positive_int, seed_list
 from lct_opt.controllers.catalog import CONTROLLER_NAMES
@@ -77,11 +76,13 @@ def cmd_analyze_freq(args: argparse.Namespace) -> int:
     lines = []
     for s in summaries:
         lines.append(
-            f"{s['label']:24s} GM {s['gain_margin']:7.3f} ({s['gain_margin_db']:+6.2f} dB) at "
-            f"{s['phase_crossover_hz']:7.3f} Hz  PM {s['first_phase_margin_deg']:6.1f} deg at "
-            f"{s['first_gain_crossover_hz']:6.3f} Hz (min |PM| {s['phase_margin_deg']:+.1f} deg "
-            f"of {len(s['all_gain_crossovers_hz'])} crossing(s))  MM {s['modulus_margin']:.3f}"
-            + ("" if s["stable"] else "  UNSTABLE")
+            f"{s['label']:24s} GM {s['first_gain_margin_db']:+6.2f} dB at "
+            f"{s['first_phase_crossover_hz']:7.3f} Hz  PM {s['first_phase_margin_deg']:6.1f} deg "
+            f"at {s['first_gain_crossover_hz']:6.3f} Hz (first crossovers; "
+            f"{len(s['all_gain_crossovers_hz'])} unit-gain crossing(s))  MM "
+            f"{s['modulus_margin']:.3f}  disk {s['disk_margin']:.3f} (+-"
+            f"{s['disk_gain_margin_db']:.2f} dB, +-{s['disk_phase_margin_deg']:.1f} deg)  "
+            f"delay {1e3 * s['delay_margin_s']:.4g} ms" + ("" if s["stable"] else "  UNSTABLE")
         )
         if "dob_T_do_loop_rad_s" in s:
             lines.append(
@@ -121,7 +122,7 @@ def cmd_robust(args: argparse.Namespace) -> int:
     """``lct-opt robust``: plant Monte Carlo of one or more gain sets."""
     from lct_opt.analysis.robust import run_robust
     from lct_opt.analysis.robust_spec import load_robust_spec
-    from lct_opt.io.progress import progress_bar
+    from lct_opt.io.progress import Stages
     from lct_opt.model.params import load_model
     from lct_opt.report.robust import write_robust_report
     from lct_opt.tuning.sources import load_gain_sources
@@ -136,10 +137,11 @@ def cmd_robust(args: argparse.Namespace) -> int:
     results = []
     opts = _executor(args)
     for src in sources:
-        n = args.samples or spec.samples
-        with progress_bar(
-            total=math.ceil(n / spec.batch), desc=src.label, unit="batch", disable=args.json
-        ) as bar:
+        with Stages("robust", {}, "batch") as bars:
+
+            def tick(done: int, total: int, label: str = src.label) -> None:
+                bars.report(label, done, total=total)
+
             results.append(
                 run_robust(
                     src.setup,
@@ -148,7 +150,7 @@ def cmd_robust(args: argparse.Namespace) -> int:
                     label=src.label,
                     n_samples=args.samples,
                     executor=opts,
-                    progress=lambda d, t: bar.update(1),
+                    progress=tick,
                 )
             )
     lines = _robust_text(results)
@@ -163,20 +165,23 @@ def cmd_robust(args: argparse.Namespace) -> int:
 
 def cmd_analyze_report(args: argparse.Namespace) -> int:
     """``lct-opt analyze report``: write the analysis results under a directory."""
+    from lct_opt.io.progress import Stages
     from lct_opt.report.analysis import write_analysis_set
     from lct_opt.studies.analysis import run_analysis_set
 
     model = load_model_arg(args)
-    aset = run_analysis_set(
-        model,
-        seeds=args.seeds,
-        gains=args.gains or (),
-        spec=args.spec,
-        n_samples=args.samples,
-        executor=_executor(args),
-        hinf=args.hinf,
-        force=args.force,
-    )
+    with Stages("analyze report", {}, "task") as bars:
+        aset = run_analysis_set(
+            model,
+            seeds=args.seeds,
+            gains=args.gains or (),
+            spec=args.spec,
+            n_samples=args.samples,
+            executor=_executor(args),
+            hinf=args.hinf,
+            force=args.force,
+            progress=lambda stage, done, total: bars.report(stage, done, total=total),
+        )
     files = write_analysis_set(aset, args.out)
     emit(
         {"files": [str(f) for f in files]},
@@ -252,7 +257,11 @@ def register(subparsers) -> None:
         help="controller (repeatable; default: all four, or the JSON gain set's)",
     )
     p.add_argument("--dt", type=float, default=1e-3, help="loop step, s")
-    p.add_argument("--out", default=None, help="write the Bode figure and margins table here")
+    p.add_argument(
+        "--out",
+        default=None,
+        help="write the Bode, Nyquist and disturbance figures and the margins tables here",
+    )
     p.set_defaults(func=cmd_analyze_freq)
 
     p = asub.add_parser("report", help="write the analysis results under a directory")

@@ -61,6 +61,35 @@ def emit(obj: Any, as_json: bool, text: str) -> None:
     print(dumps(obj) if as_json else text)
 
 
+QUIET_HELP = (
+    "no progress on stderr: no bars, stage lines, compilation notes or log lines (errors "
+    "still go there; --json output on stdout is unaffected)"
+)
+"""Help text of ``--quiet``."""
+
+
+def add_quiet(ap: argparse.ArgumentParser) -> None:
+    """``--quiet`` on ``ap`` and on every subcommand under it, nested ones included.
+
+    The top-level parser defaults it to False; subcommands leave it unset unless given
+    (``argparse.SUPPRESS``), so ``lct-opt --quiet tune`` and ``lct-opt tune --quiet`` both
+    work.
+    """
+    ap.add_argument("--quiet", action="store_true", default=False, help=QUIET_HELP)
+    _add_quiet_below(ap)
+
+
+def _add_quiet_below(ap: argparse.ArgumentParser) -> None:
+    for action in ap._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for sub in action.choices.values():
+                if not any("--quiet" in a.option_strings for a in sub._actions):
+                    sub.add_argument(
+                        "--quiet", action="store_true", default=argparse.SUPPRESS, help=QUIET_HELP
+                    )
+                _add_quiet_below(sub)
+
+
 def add_model_options(p: argparse.ArgumentParser, json_help: str = "print one JSON object") -> None:
     """``--model``, ``--calibration`` and ``--json``."""
     p.add_argument(

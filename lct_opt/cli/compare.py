@@ -35,7 +35,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     base = load_gains(args.gains)
     gains, used = tuned_gains(args.tuned, model, base) if args.tuned else (base, [])
     seeds = list(range(args.seeds))
-    with progress_bar(total=36, desc="compare", unit="cell", disable=args.json) as bar:
+    with progress_bar(total=36, desc="compare", unit="cell") as bar:
         cmp = run_comparison(
             model,
             gains,

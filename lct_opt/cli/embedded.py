@@ -16,11 +16,18 @@ from lct_opt.cli.common import (
 
 
 def cmd_embedded(args: argparse.Namespace) -> int:
+    from lct_opt.io.progress import Stages
     from lct_opt.report.embedded import write_embedded
     from lct_opt.studies.embedded import embedded_grid
 
     model = load_model_arg(args)
-    cells = embedded_grid([Path(g) for g in args.gains], model, args.seeds)
+    with Stages("embedded", {}, "cell") as bars:
+        cells = embedded_grid(
+            [Path(g) for g in args.gains],
+            model,
+            args.seeds,
+            progress=lambda name, done, total: bars.report(name, done, total=total),
+        )
     out = Path(args.out) if args.out else default_out("embedded")
     files = write_embedded(cells, out, model)
     text = Path(files[0]).read_text() + "\nwrote:\n" + "\n".join(f"  {f}" for f in files)

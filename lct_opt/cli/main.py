@@ -27,7 +27,14 @@ from lct_opt.cli import (
     synth,
     tune,
 )
-from lct_opt.cli.common import EXIT_CODES, EXIT_INTERNAL, EXIT_INTERRUPTED, EXIT_USAGE
+from lct_opt.cli.common import (
+    EXIT_CODES,
+    EXIT_INTERNAL,
+    EXIT_INTERRUPTED,
+    EXIT_USAGE,
+    add_quiet,
+)
+from lct_opt.io import progress
 from lct_opt.io.errors import LctOptError
 
 COMMANDS = (
@@ -61,24 +68,32 @@ def build_parser() -> argparse.ArgumentParser:
     sub = ap.add_subparsers(dest="command", required=True)
     for mod in COMMANDS:
         mod.register(sub)
+    add_quiet(ap)
     return ap
 
 
-def configure_process() -> None:
+def configure_process(quiet: bool = False) -> None:
     """What a command-line process needs: BLAS single-threaded (the toolbox works on small
-    matrices, and threaded BLAS changes round-off from run to run) and log lines on stderr."""
+    matrices, and threaded BLAS changes round-off from run to run) and log lines on stderr
+    (warnings and errors only when ``quiet``)."""
     from threadpoolctl import threadpool_limits
 
     threadpool_limits(1)
-    logging.basicConfig(level=logging.INFO, format="lct-opt: %(message)s", stream=sys.stderr)
+    logging.basicConfig(
+        level=logging.WARNING if quiet else logging.INFO,
+        format="lct-opt: %(message)s",
+        stream=sys.stderr,
+    )
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``lct-opt``; returns the exit status (see :data:`lct_opt.cli.common.EXIT_CODES`)."""
     args = build_parser().parse_args(argv)
-    configure_process()
+    quiet = bool(getattr(args, "quiet", False))
+    configure_process(quiet)
     try:
-        return int(args.func(args))
+        with progress.quiet(quiet):
+            return int(args.func(args))
     except LctOptError as exc:
         print(f"lct-opt: error: {exc}", file=sys.stderr)
         return EXIT_USAGE

@@ -56,7 +56,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
             out,
             hinf=args.hinf,
             resume=args.resume,
-            show_progress=not args.json,
+            show_progress=True,
         )
     except KeyboardInterrupt:
         print(

@@ -12,12 +12,15 @@ import os
 import shutil
 import subprocess
 import tempfile
+import time
 import warnings
 from collections.abc import Callable
 from pathlib import Path
 
 import casadi as ca
 import numpy as np
+
+from lct_opt.io import progress
 
 CASADI_VERSION: str = ca.__version__  # type: ignore[attr-defined, unused-ignore]
 """The CasADi version (part of every cache key). Its type stubs, where it has them, omit it."""
@@ -78,7 +81,13 @@ def compile_functions(
                 stacklevel=3,
             )
             return {f.name(): Interpreted(f) for f in build()}, False
+        t0 = time.perf_counter()
+        progress.note(
+            f"compiling the simulator with {Path(cc).name} (once per loop structure; cached "
+            "for later runs)"
+        )
         _compile(build(), so, cc)
+        progress.note(f"compiled in {time.perf_counter() - t0:.1f} s")
     return {n: NativeFunction(so, n) for n in names}, True
 
 

@@ -6,7 +6,7 @@ Owns which analyses make up ``lct-opt analyze report`` and runs them into one ty
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -58,6 +58,7 @@ def run_analysis_set(
     executor: ExecutorOptions | None = None,
     hinf: str | Path | None = None,
     force: bool = False,
+    progress: Callable[[str, int, int], None] | None = None,
 ) -> AnalysisSet:
     """Run the analyses of ``lct-opt analyze report``.
 
@@ -78,12 +79,21 @@ def run_analysis_set(
         H-inf controller for TOML gain sets.
     force : bool
         Accept JSON gain sets tuned on another model.
+    progress : callable, optional
+        ``progress(stage, done, total)`` as each part advances: ``exact against simulated``
+        (one unit per scenario), ``margins`` (one per controller), then ``robust <label>``
+        (one per batch of plants, and the nominal plant) for each gain set.
     """
     from lct_opt.analysis.frequency import analyze_controller
     from lct_opt.analysis.robust import run_robust
     from lct_opt.analysis.robust_spec import load_robust_spec
     from lct_opt.analysis.validation import compare_grid
     from lct_opt.model.scenario import list_scenarios, load_scenario
+
+    def report(stage: str) -> Callable[[int, int], None] | None:
+        if progress is None:
+            return None
+        return lambda done, total: progress(stage, done, total)
 
     opts = executor or ExecutorOptions(kind="serial")
     defaults = load_gain_sources(model, None, None, hinf)
@@ -94,12 +104,28 @@ def run_analysis_set(
         list(seeds),
         labels=[s.setup.name for s in defaults],
         executor=opts,
+        progress=report("exact against simulated"),
     )
-    frequency = [analyze_controller(s.setup, model, label=s.setup.name) for s in defaults]
+    frequency = []
+    tick = report("margins")
+    if tick is not None:
+        tick(0, len(defaults))
+    for k, s in enumerate(defaults):
+        frequency.append(analyze_controller(s.setup, model, label=s.setup.name))
+        if tick is not None:
+            tick(k + 1, len(defaults))
     rspec = load_robust_spec(spec)
     sources = _robust_sources(model, defaults, rspec.controllers, gains, hinf, force)
     robust = [
-        run_robust(s.setup, model, rspec, label=s.label, n_samples=n_samples, executor=opts)
+        run_robust(
+            s.setup,
+            model,
+            rspec,
+            label=s.label,
+            n_samples=n_samples,
+            executor=opts,
+            progress=report(f"robust {s.label}"),
+        )
         for s in sources
     ]
     return AnalysisSet(cells, tuple(seeds), frequency, robust)

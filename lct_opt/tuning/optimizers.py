@@ -25,6 +25,10 @@ from lct_opt.tuning.objective import TuningObjective
 from lct_opt.tuning.spec import MODEL_OBJECTIVES, TuningSpec
 
 ProgressFn = Callable[[dict], None]
+"""Called with one dict per optimiser update: ``stage`` (``start``, ``cma``, ``de``,
+``ipopt``, ``score``), ``evals`` (evaluations done in that stage), ``best`` (the best EXACT
+objective so far, arcsec: never a smoothed trial value) and, for IPOPT, ``smoothed`` (its
+current smoothed trial value, arcsec) and ``budget``; for ``score``, ``total``."""
 
 
 @dataclass(frozen=True)
@@ -150,10 +154,9 @@ def _global_de(
         nonlocal best_f, evals
         v = obj.evaluate(x).value
         evals += 1
-        if v < best_f:
-            best_f = v
-            if progress:
-                progress({"stage": "de", "evals": evals, "best": v})
+        best_f = min(best_f, v)
+        if progress:
+            progress({"stage": "de", "evals": evals, "best": best_f})
         return v
 
     res = scipy.optimize.differential_evolution(
@@ -212,13 +215,18 @@ SWITCH_PARAMS = tuple(n for n in TUNABLE if n in MOVES_SWITCH)
 
 
 def _polish_ipopt(
-    obj: TuningObjective, spec: TuningSpec, x0: np.ndarray, progress: ProgressFn | None
+    obj: TuningObjective,
+    spec: TuningSpec,
+    x0: np.ndarray,
+    progress: ProgressFn | None,
+    best_exact: float = math.nan,
 ) -> tuple[np.ndarray, dict]:
     """IPOPT on the smoothed objective with the exact gradient (L-BFGS Hessian).
 
     Bounded by iterations and by a deterministic budget of objective evaluations (a line
     search that meets diverging runs can otherwise call the objective many times per
-    iteration); on exhausting the budget the best point seen is returned.
+    iteration); on exhausting the budget the best point seen is returned. Progress reports
+    carry ``best_exact`` (arcsec), the best exact objective before this stage, as ``best``.
     """
     opt = spec.optimizer
     worst = spec.objective == "worst" and len(obj.scenarios) > 1
@@ -231,7 +239,7 @@ def _polish_ipopt(
     else:
         free = np.ones(len(spec.params), dtype=bool)
         eps, rel = opt.smooth_eps, opt.smooth_rel
-    fun = _PolishObjective(obj, x0, free, eps, rel, opt.ipopt_evals, worst, progress)
+    fun = _PolishObjective(obj, x0, free, eps, rel, opt.ipopt_evals, worst, progress, best_exact)
     if int(free.sum()) == 0:
         return x0, {
             "stage": "ipopt",
@@ -284,9 +292,11 @@ class _PolishObjective:
         budget: int,
         worst: bool,
         progress: ProgressFn | None,
+        best_exact: float = math.nan,
     ) -> None:
         self._obj, self._free, self._eps, self._rel = obj, free, eps, rel
         self._budget, self._worst, self._progress = budget, worst, progress
+        self._best_exact = best_exact
         self._x_full = x0.copy()
         self._cache: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
         self.n = 0
@@ -318,8 +328,11 @@ class _PolishObjective:
                 self._progress(
                     {
                         "stage": "ipopt",
+                        "evals": self.n,
+                        "budget": self._budget,
                         "grads": self._obj.n_grads,
                         "smoothed": float(np.nanmean(F)),
+                        "best": self._best_exact,
                     }
                 )
         return self._cache[key]
@@ -407,10 +420,14 @@ def tune(
     gains = obj.gains(x_best)
     base = obj.base
     names = [sc.name for sc in obj.scenarios]
-    tr, ftr = _per_seed(obj, gains, names)
-    btr, fb = _per_seed(obj, base, names)
-    ho, _ = _per_seed(heldout, gains, names)
-    bho, _ = _per_seed(heldout, base, names)
+    scored = []
+    for k, (o, g) in enumerate(((obj, gains), (obj, base), (heldout, gains), (heldout, base))):
+        if progress:
+            progress({"stage": "score", "evals": k, "total": 4, "best": math.nan})
+        scored.append(_per_seed(o, g, names))
+    if progress:
+        progress({"stage": "score", "evals": 4, "total": 4, "best": math.nan})
+    (tr, ftr), (btr, fb), (ho, _), (bho, _) = scored
     ck.clear()
     return TuneResult(
         gains,
@@ -441,7 +458,11 @@ def _search(
     method = spec.optimizer.method
     x0 = obj.start()
     stages: list[dict] = []
+    if progress:
+        progress({"stage": "start", "evals": 0, "best": math.nan})
     x_best, f_best = x0, obj.evaluate(x0).value
+    if progress:
+        progress({"stage": "start", "evals": 1, "best": f_best})
     if state is not None and state.get("stage") == "polish":
         x_best, f_best = state["best_x"], state["best_f"]
         stages = state["stages"]
@@ -462,8 +483,17 @@ def _search(
             }
         )
     elif method in ("two-stage", "ipopt"):
-        xp, info = _polish_ipopt(obj, spec, x_best, progress)
+        xp, info = _polish_ipopt(obj, spec, x_best, progress, f_best)
         fp = obj.evaluate(xp).value
+        if progress:
+            progress(
+                {
+                    "stage": "ipopt",
+                    "evals": info["gradient_evaluations"],
+                    "budget": spec.optimizer.ipopt_evals,
+                    "best": min(fp, f_best),
+                }
+            )
         info["exact_objective"] = fp
         info["kept"] = bool(fp < f_best)
         stages.append(info)

@@ -9,15 +9,16 @@ beside it. Optimisation is in :mod:`lct_opt.tuning.optimizers`, the file format 
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from lct_opt.controllers.gains import GainSet
-from lct_opt.io.progress import progress_bar
+from lct_opt.io.progress import Stages
 from lct_opt.io.resources import display_path
 from lct_opt.io.runfile import write_run_file
 from lct_opt.model.paper import REQUIREMENT_ARCSEC
@@ -185,17 +186,44 @@ def tune(
     return tuned_gain_set(res, obj, sp, g, m), res
 
 
-def _progress(bar, total: int, global_evals: int, t0: float) -> Callable[[dict], None]:
-    def update(info: dict) -> None:
-        done = info.get("evals", global_evals) + (
-            info.get("grads", 0) if info["stage"] == "ipopt" else 0
-        )
-        bar.n = min(done, total)
-        best = info.get("best", info.get("smoothed"))
-        bar.set_postfix_str(f'{info["stage"]} best {best:.4f}" {time.perf_counter() - t0:.0f}s')
-        bar.refresh()
+STAGE_NAMES = {
+    "start": "start point",
+    "cma": "CMA-ES",
+    "de": "differential evolution",
+    "ipopt": "IPOPT polish",
+    "score": "scoring on training and held-out seeds",
+}
+"""How the tuning stages are named in progress lines."""
 
-    return update
+
+class _TuneProgress:
+    """The optimiser's reports drawn as one bar per stage, with the best EXACT objective.
+
+    The IPOPT stage's smoothed trial values are never shown as "best": its reports carry the
+    best exact value from before the stage, and the stage's own exact value once it ends.
+    """
+
+    def __init__(self, name: str, spec: TuningSpec, disable: bool) -> None:
+        opt = spec.optimizer
+        totals = {
+            "start": 1,
+            "cma": opt.global_evals,
+            "de": opt.global_evals,
+            "ipopt": opt.ipopt_evals,
+            "score": 4,
+        }
+        self.stages = Stages(f"tune {name}", totals, "eval", disable, STAGE_NAMES)
+        self.best = math.inf
+        self.t0 = time.perf_counter()
+
+    def __call__(self, info: dict) -> None:
+        best = info.get("best", math.nan)
+        if best is not None and math.isfinite(best):
+            self.best = min(self.best, float(best))
+        shown = f'best {self.best:.4f}" (exact)' if math.isfinite(self.best) else "best -"
+        if info["stage"] == "ipopt" and "smoothed" in info:
+            shown += f', trial {info["smoothed"]:.4f}" (smoothed)'
+        self.stages.report(info["stage"], int(info.get("evals", 0)), shown)
 
 
 def run_job(
@@ -211,9 +239,8 @@ def run_job(
     """Tune one job and write ``out/<name>.json``."""
     if job.robust:
         spec = dataclasses.replace(spec, objective="worst")
-    total = spec.optimizer.global_evals + spec.optimizer.ipopt_iter
-    t0 = time.perf_counter()
-    with progress_bar(total, f"tune {job.name}", "eval", disable=not show_progress) as bar:
+    report = _TuneProgress(job.name, spec, disable=not show_progress)
+    with report.stages:
         gs, res = tune(
             job.scenarios,
             spec,
@@ -222,7 +249,7 @@ def run_job(
             hinf,
             out / ".checkpoints" / f"{job.name}.ckpt",
             resume,
-            _progress(bar, total, spec.optimizer.global_evals, t0),
+            report,
         )
     return res, gs, gs.write(out / f"{job.name}.json")
 
