@@ -1,6 +1,6 @@
 """Loop margins of a discrete loop gain, with every crossing refined.
 
-Owns gain, phase and modulus margins. Must not build loops or plot.
+Owns gain, phase, modulus, delay and disk margins. Must not build loops or plot.
 """
 
 from __future__ import annotations
@@ -43,6 +43,23 @@ class Margins:
         Every crossing of the negative real axis: 1/|L| (1) and frequency (rad/s), ascending.
     phase_margins, gain_crossovers : tuple of float
         Every unit-gain crossing: phase margin (deg) and frequency (rad/s), ascending.
+    delay_margin : float
+        The smallest extra loop delay that puts L e^{-j omega tau} through -1, s: the minimum
+        over the unit-gain crossings omega_i of ``(PM_i mod 360 deg) / omega_i`` (inf
+        without any crossing). Meaningful for a stable closed loop.
+    delay_margin_frequency : float
+        The crossing that sets it, rad/s (NaN without any).
+    disk_margin : float
+        Balanced (skew 0) disk margin ``alpha = 1 / max |S - 1/2| = min 2 |1 + L| / |1 - L|``,
+        1: the loop stays stable for every simultaneous gain and phase change
+        ``f = (1 + delta/2) / (1 - delta/2)`` with ``|delta| < alpha`` (Seiler, Packard and
+        Gahinet, 2020).
+    disk_frequency : float
+        Where it is reached, rad/s.
+    first_gain_margin : float
+        Gain margin at the lowest phase crossover, 1 (inf without any).
+    first_phase_crossover : float
+        That crossover, rad/s (NaN without any).
     """
 
     gain_margin: float
@@ -57,11 +74,40 @@ class Margins:
     phase_crossovers: tuple[float, ...]
     phase_margins: tuple[float, ...]
     gain_crossovers: tuple[float, ...]
+    delay_margin: float = math.nan
+    delay_margin_frequency: float = math.nan
+    disk_margin: float = math.nan
+    disk_frequency: float = math.nan
+    first_gain_margin: float = math.nan
+    first_phase_crossover: float = math.nan
 
     @property
     def gain_margin_db(self) -> float:
         """``20 log10(gain_margin)``, dB."""
         return 20.0 * math.log10(self.gain_margin) if self.gain_margin > 0 else -math.inf
+
+    @property
+    def first_gain_margin_db(self) -> float:
+        """``20 log10(first_gain_margin)``, dB."""
+        g = self.first_gain_margin
+        return 20.0 * math.log10(g) if g > 0 else -math.inf
+
+    @property
+    def disk_gain_margin(self) -> float:
+        """Gain factor the disk margin guarantees, ``(1 + alpha/2) / (1 - alpha/2)``, 1
+        (inf for alpha >= 2); the loop also tolerates the reciprocal."""
+        a = 0.5 * self.disk_margin
+        return math.inf if a >= 1.0 else (1.0 + a) / (1.0 - a)
+
+    @property
+    def disk_gain_margin_db(self) -> float:
+        """``20 log10(disk_gain_margin)``, dB."""
+        return 20.0 * math.log10(self.disk_gain_margin)
+
+    @property
+    def disk_phase_margin(self) -> float:
+        """Phase change the disk margin guarantees, ``2 atan(alpha/2)``, deg."""
+        return math.degrees(2.0 * math.atan(0.5 * self.disk_margin))
 
 
 def _phase_margin(Lw: complex) -> float:
@@ -90,27 +136,81 @@ def _crossings(
     return gc, pc
 
 
-def _modulus_margin(
-    one: Callable[[float], complex], w: np.ndarray, Lw: np.ndarray, L_nyq: complex, w_nyq: float
+def _refined_minimum(
+    g: Callable[[complex], float],
+    vals: np.ndarray,
+    one: Callable[[float], complex],
+    w: np.ndarray,
+    L_nyq: complex,
+    w_nyq: float,
 ) -> tuple[float, float]:
-    """``(min |1 + L|, where)`` (1, rad/s): the grid minimum refined in log omega, and Nyquist."""
-    dist = np.abs(1.0 + Lw)
-    k = int(np.argmin(dist))
+    """``(min g(L), where)`` (rad/s): the grid minimum of ``vals = g(L(w))`` refined in log
+    omega by bounded scalar minimisation, and the Nyquist point."""
+    k = int(np.argmin(vals))
     lo, hi = w[max(k - 1, 0)], w[min(k + 1, w.size - 1)]
-    w_ms, d_ms = float(w[k]), float(dist[k])
+    w_ms, d_ms = float(w[k]), float(vals[k])
     if hi > lo:
         res = minimize_scalar(
-            lambda t: abs(1.0 + one(math.exp(t))),
+            lambda t: g(one(math.exp(t))),
             bounds=(math.log(lo), math.log(hi)),
             method="bounded",
             options={"xatol": 1e-12},
         )
         if res.fun < d_ms:
             w_ms, d_ms = float(math.exp(res.x)), float(res.fun)
-    d_nyq = abs(1.0 + L_nyq)
+    d_nyq = g(L_nyq)
     if d_nyq < d_ms:
         w_ms, d_ms = w_nyq, d_nyq
     return d_ms, w_ms
+
+
+def _modulus_margin(
+    one: Callable[[float], complex], w: np.ndarray, Lw: np.ndarray, L_nyq: complex, w_nyq: float
+) -> tuple[float, float]:
+    """``(min |1 + L|, where)`` (1, rad/s): the grid minimum refined in log omega, and Nyquist."""
+    return _refined_minimum(lambda x: abs(1.0 + x), np.abs(1.0 + Lw), one, w, L_nyq, w_nyq)
+
+
+def _disk_distance(x: complex) -> float:
+    """``2 |1 + L| / |1 - L| = 1 / |S - 1/2|`` at one point (inf where L = 1)."""
+    den = abs(1.0 - x)
+    return math.inf if den == 0.0 else 2.0 * abs(1.0 + x) / den
+
+
+def _disk_margin(
+    one: Callable[[float], complex], w: np.ndarray, Lw: np.ndarray, L_nyq: complex, w_nyq: float
+) -> tuple[float, float]:
+    """``(balanced disk margin, where)`` (1, rad/s), refined like the modulus margin."""
+    with np.errstate(divide="ignore"):
+        vals = 2.0 * np.abs(1.0 + Lw) / np.abs(1.0 - Lw)
+    return _refined_minimum(_disk_distance, vals, one, w, L_nyq, w_nyq)
+
+
+def delay_margin(phase_margins_deg, crossovers) -> tuple[float, float]:
+    """The smallest extra delay that rotates a unit-gain crossing onto -1.
+
+    A delay tau multiplies the loop by ``exp(-j omega tau)``: at a crossing omega_i the
+    point ``L(omega_i)`` (on the unit circle) reaches -1 once it has turned by
+    ``PM_i mod 360 deg``, so ``tau_i = (PM_i mod 360) [rad] / omega_i``.
+
+    Parameters
+    ----------
+    phase_margins_deg : sequence of float
+        Phase margin at each crossing, deg.
+    crossovers : sequence of float
+        The crossings, rad/s (> 0).
+
+    Returns
+    -------
+    (tau, omega)
+        The delay margin, s (inf without any crossing), and the crossing that sets it, rad/s.
+    """
+    best, where = math.inf, math.nan
+    for pm, w in zip(phase_margins_deg, crossovers, strict=True):
+        tau = math.radians(float(np.remainder(pm, 360.0))) / w
+        if tau < best:
+            best, where = tau, float(w)
+    return best, where
 
 
 def _closest(
@@ -132,8 +232,9 @@ def loop_margins(L: Callable[[np.ndarray], np.ndarray], dt: float, omega: np.nda
     Every sign change of ``log|L|`` (gain crossings) and of ``Im L`` with ``Re L < 0``
     (phase crossings) between neighbouring grid points is refined by Brent's method to
     machine precision in omega; the Nyquist point ``z = -1`` (where L is real) is checked
-    separately. The minimum of ``|1 + L|`` is refined by bounded scalar minimisation around
-    the grid minimum.
+    separately. The minima of ``|1 + L|`` (modulus margin) and of ``2 |1 + L| / |1 - L|``
+    (disk margin) are refined by bounded scalar minimisation around the grid minimum. The
+    delay margin follows from the crossings (:func:`delay_margin`).
 
     Parameters
     ----------
@@ -160,6 +261,8 @@ def loop_margins(L: Callable[[np.ndarray], np.ndarray], dt: float, omega: np.nda
     gms = [1.0 / abs(one(x)) for x in pc]
     pms = [_phase_margin(one(x)) for x in gc]
     d_ms, w_ms = _modulus_margin(one, w, Lw, L_nyq, w_nyq)
+    dm, w_dm = _disk_margin(one, w, Lw, L_nyq, w_nyq)
+    tau, w_tau = delay_margin(pms, gc)
     gm, wpc = _closest(gms, pc, lambda m: np.abs(np.log(m)), math.inf)
     pm, wgc = _closest(pms, gc, np.abs, math.inf)
     return Margins(
@@ -175,4 +278,10 @@ def loop_margins(L: Callable[[np.ndarray], np.ndarray], dt: float, omega: np.nda
         phase_crossovers=tuple(float(x) for x in pc),
         phase_margins=tuple(float(p) for p in pms),
         gain_crossovers=tuple(float(x) for x in gc),
+        delay_margin=float(tau),
+        delay_margin_frequency=float(w_tau),
+        disk_margin=float(dm),
+        disk_frequency=float(w_dm),
+        first_gain_margin=float(gms[0]) if gms else math.inf,
+        first_phase_crossover=float(pc[0]) if pc else math.nan,
     )

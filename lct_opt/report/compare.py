@@ -20,11 +20,13 @@ from lct_opt.model.paper import REQUIREMENT_ARCSEC
 from lct_opt.model.params import ModelData
 from lct_opt.model.scenario import Scenario, load_scenario
 from lct_opt.report.figures import plt, save_figure
+from lct_opt.report.styles import CONTROLLER_COLORS
 from lct_opt.studies.claims import ClaimVerdict
 from lct_opt.studies.compare import ComparisonResult, gains_for
 
 LABELS = {c.value: c.label for c in Controller}
-COLORS = {"p": "tab:gray", "hinf": "tab:blue", "p+lqrdob": "tab:orange", "hinf+lqrdob": "tab:red"}
+COLORS = CONTROLLER_COLORS
+"""Colour per controller (:mod:`lct_opt.report.styles`)."""
 
 
 def _cell(v: float, s: float, n: int) -> str:

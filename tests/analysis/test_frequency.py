@@ -168,11 +168,25 @@ def test_dob_bandwidth_from_the_loop_is_near_the_analytic_one(model, analyses, n
 def test_report_files(analyses, tmp_path):
     files = write_frequency_report(list(analyses.values()), tmp_path)
     names = sorted(p.name for p in files)
-    assert names == ["frequency_bode.png", "margins.csv", "margins.md"]
-    assert (tmp_path / "frequency_bode.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    figures = ["frequency_bode.png", "frequency_disturbance.png", "frequency_nyquist.png"]
+    assert names == [*figures, "margins.csv", "margins.md"]
+    for f in figures:
+        assert (tmp_path / f).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     csv_lines = (tmp_path / "margins.csv").read_text().splitlines()
     assert len(csv_lines) == 1 + len(CONTROLLER_NAMES)
-    assert "hinf+lqrdob" in (tmp_path / "margins.md").read_text()
+    md = (tmp_path / "margins.md").read_text()
+    assert "hinf+lqrdob" in md
+    # the table an engineer reads: margins at the first crossovers, modulus, disk, delay;
+    # the P loop's -48.6 deg at its 12.3 Hz crossing is listed below it, not in it
+    table = [ln for ln in md.splitlines() if ln.startswith("| ")]
+    head = [h.strip() for h in table[0].strip("|").split("|")]
+    assert len(head) <= 11 and "delay margin [ms]" in head and "disk margin" in head
+    p_row = next(ln for ln in table if ln.startswith("| p |"))
+    cells = [c.strip() for c in p_row.strip("|").split("|")]
+    pm = float(cells[head.index("PM [deg]")])
+    assert pm == pytest.approx(analyses["p"].margins.first_phase_margin, abs=0.01) and pm > 0
+    # the CSV keeps everything, the GM closest to 1 among it
+    assert "gain_margin" in csv_lines[0].split(",") and "all_phase_margins_deg" in csv_lines[0]
 
 
 def test_cli_analyze_freq(analyses, capsys, tmp_path):
@@ -187,4 +201,4 @@ def test_cli_analyze_freq(analyses, capsys, tmp_path):
     assert args.func(args) == 0
     doc = json.loads(capsys.readouterr().out)
     assert doc["controllers"][0]["gain_margin"] == analyses["p"].margins.gain_margin
-    assert len(doc["files"]) == 3
+    assert len(doc["files"]) == 5

@@ -11,8 +11,9 @@ from pathlib import Path
 import numpy as np
 
 from lct_opt.model.paper import RELAXED_ARCSEC, REQUIREMENT_ARCSEC
-from lct_opt.report.compare import COLORS
 from lct_opt.report.figures import plt, save_figure
+from lct_opt.report.styles import CONTROLLER_COLORS as COLORS
+from lct_opt.report.styles import controller_styles
 from lct_opt.report.sweep.grids import (
     FIGURE_DPI,
     LEVELS_ARCSEC,
@@ -149,8 +150,9 @@ def fig_tolerance(doc: SweepDocument, path: Path) -> Path:
     V, A, grids = _grids(doc)
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12.5, 4.2), constrained_layout=True)
     styles = {REQUIREMENT_ARCSEC: "-", RELAXED_ARCSEC: "--"}
-    for k, g in enumerate(grids):
-        color = COLORS.get(g.controller, f"C{k}")
+    looks = controller_styles((g.label, g.controller) for g in grids)
+    for g in grids:
+        color, marker = looks[g.label].color, looks[g.label].marker
         for level in LEVELS_ARCSEC:
             ok = g.meets(level)
             for ax, env, x in ((ax1, envelope(ok, V), A), (ax2, envelope(ok.T, A), V)):
@@ -161,7 +163,7 @@ def fig_tolerance(doc: SweepDocument, path: Path) -> Path:
                     y,
                     styles[level],
                     color=color,
-                    marker="o",
+                    marker=marker,
                     ms=3.5,
                     lw=1.5,
                     label=f'{g.display}, {level:g}"' if ax is ax1 else None,
