@@ -148,13 +148,19 @@ class ComparisonCell:
     exact_quadratic : StationaryRMS
         Quadratic torque model (exact for v > 0).
     sim : SimulatedMeanSquare
-        With ``gust_scaling = "expected"``.
+        With ``gust_scaling = "expected"``, over a window where the run has settled: the
+        scenario's own, or a later one of the same length on a longer run
+        (:func:`settled_scenario`).
     t_linear_s : float
         Median time fine tracking starts (0 for P, which has no switch), s.
     settled : bool
-        The window starts at least 5 ringing time constants
-        (:attr:`StationaryRMS.ringing_time_constant_s`) after ``t_linear_s``, so the
-        oscillation the switch excites has decayed below 1 % in the window.
+        The scored window starts at least :data:`SETTLE_TAUS` ringing time constants
+        (:attr:`StationaryRMS.ringing_time_constant_s`) after the last run's switch to fine
+        tracking, so the oscillation the switch excites has decayed below 1 % in it.
+    horizon_s : float
+        Length of the runs scored in ``sim``, s.
+    scenario_window : SimulatedMeanSquare or None
+        The estimate over the scenario's own window, when ``sim`` is over a later one.
     """
 
     scenario: str
@@ -165,6 +171,8 @@ class ComparisonCell:
     sim: SimulatedMeanSquare
     t_linear_s: float
     settled: bool
+    horizon_s: float = math.nan
+    scenario_window: SimulatedMeanSquare | None = None
 
     def row(self) -> dict[str, float | str | bool | int]:
         """Flat, JSON- and CSV-ready numbers."""
@@ -195,6 +203,15 @@ class ComparisonCell:
             "t_linear_s": self.t_linear_s,
             "settled": self.settled,
             "stable": self.exact.stable,
+            "window_start_s": s.window[0],
+            "window_end_s": s.window[1],
+            "horizon_s": self.horizon_s,
+            "scenario_window_sim_rms_arcsec": (
+                math.nan if self.scenario_window is None else self.scenario_window.rms_arcsec
+            ),
+            "scenario_window_sim_rms_std_error_arcsec": (
+                math.nan if self.scenario_window is None else self.scenario_window.rms_std_error
+            ),
         }
 
 
@@ -207,25 +224,107 @@ class _GridTask:
     seeds: tuple[int, ...]
 
 
-def _grid_task(task: _GridTask) -> list[ComparisonCell]:
-    from lct_opt.loop.runs import wind_torque_batch
+SETTLE_TAUS = 5.0
+"""Ringing time constants between the last switch to fine tracking and the scored window
+(the ringing has decayed to exp(-5), below 1 %)."""
+
+WINDOW_STEP_S = 10.0
+"""A moved window starts on a multiple of this, s, so that few run lengths (each a compiled
+simulator of its own) serve the whole grid."""
+
+
+def settled_scenario(scenario: Scenario, wind, t_switch_s: float, tau_ring_s: float):
+    """The scenario run long enough for its window to start after the switch has rung out.
+
+    The window (same length) is moved to the first multiple of :data:`WINDOW_STEP_S` at least
+    :data:`SETTLE_TAUS` ringing time constants after ``t_switch_s``; the run ends with it. The
+    gust amplitude is rescaled by the ratio of the expected Eq. 35 amplitudes over the two
+    run lengths, so the ``"expected"`` gust scale, hence the gust standard deviation and the
+    exact stationary figure, are those of the original scenario.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        With ``gust_scaling = "expected"``.
+    wind : lct_opt.model.params.WindParams
+        ``L_u`` and ``kappa``.
+    t_switch_s : float
+        Latest switch to fine tracking among the runs, s.
+    tau_ring_s : float
+        Ringing time constant of the closed loop, s (finite).
+
+    Returns
+    -------
+    Scenario or None
+        None when the scenario's own window already starts late enough.
+    """
+    from lct_opt.model.wind import expected_gust_amplitude
+
+    need = t_switch_s + SETTLE_TAUS * tau_ring_s
+    w0, w1 = scenario.window
+    if w0 >= need:
+        return None
+    start = WINDOW_STEP_S * math.ceil(need / WINDOW_STEP_S)
+    longer = replace(scenario, horizon=start + (w1 - w0), window=(start, start + (w1 - w0)))
+    amp = scenario.gust_amplitude
+    if amp > 0.0:
+        ratio = (
+            expected_gust_amplitude(
+                scenario.mean_speed, wind.L_u, wind.kappa, longer.n_steps, scenario.dt
+            ).mean
+            / expected_gust_amplitude(
+                scenario.mean_speed, wind.L_u, wind.kappa, scenario.n_steps, scenario.dt
+            ).mean
+        )
+        longer = replace(longer, gust_amplitude=amp * ratio)
+    return longer
+
+
+def _estimate(setup, task: _GridTask, sc: Scenario, W: np.ndarray):
+    """Simulated window mean square of one setup on ``sc`` with wind ``W``, and the switch
+    times (s) of its runs."""
     from lct_opt.loop.simulator import SimOptions, Simulator
 
+    sim = Simulator(setup.structure, sc.dt, sc.n_steps, SimOptions(keep_traces=False))
+    res = sim.run(setup.inputs(task.model, sc), W, sc.window)
+    est = simulated_mean_square(
+        [s.rms_arcsec for s in res.scores], sc.window, [s.diverged for s in res.scores]
+    )
+    return est, [s.t_switch for s in res.scores if s.t_switch is not None]
+
+
+def _grid_task(task: _GridTask) -> list[ComparisonCell]:
+    from lct_opt.loop.runs import wind_torque_batch
+
     sc = replace(task.scenario, gust_scaling="expected")
-    W = wind_torque_batch(sc, task.model, list(task.seeds))
+    winds = {sc.n_steps: wind_torque_batch(sc, task.model, list(task.seeds))}
     cells = []
     for setup, label in zip(task.setups, task.labels, strict=True):
         ex = stationary_rms(setup, task.model, sc, torque="linear")
         exq = stationary_rms(setup, task.model, sc, torque="quadratic")
-        sim = Simulator(setup.structure, sc.dt, sc.n_steps, SimOptions(keep_traces=False))
-        res = sim.run(setup.inputs(task.model, sc), W, sc.window)
-        est = simulated_mean_square(
-            [s.rms_arcsec for s in res.scores], sc.window, [s.diverged for s in res.scores]
-        )
-        ts = [s.t_switch for s in res.scores if s.t_switch is not None]
+        est, ts = _estimate(setup, task, sc, winds[sc.n_steps])
         t_lin = float(np.median(ts)) if ts else 0.0
-        settled = bool(ex.stable and sc.window[0] - t_lin >= 5.0 * ex.ringing_time_constant_s)
-        cells.append(ComparisonCell(sc.name, setup.name, label, ex, exq, est, t_lin, settled))
+        t_last = float(np.max(ts)) if ts else 0.0
+        longer = (
+            settled_scenario(sc, task.model.wind, t_last, ex.ringing_time_constant_s)
+            if ex.stable and math.isfinite(ex.ringing_time_constant_s)
+            else None
+        )
+        short, used = None, sc
+        if longer is not None:
+            if longer.n_steps not in winds:
+                winds[longer.n_steps] = wind_torque_batch(longer, task.model, list(task.seeds))
+            short, used = est, longer
+            est, ts = _estimate(setup, task, longer, winds[longer.n_steps])
+            t_last = float(np.max(ts)) if ts else 0.0
+        settled = bool(
+            ex.stable and used.window[0] - t_last >= SETTLE_TAUS * ex.ringing_time_constant_s
+        )
+        cells.append(
+            ComparisonCell(
+                sc.name, setup.name, label, ex, exq, est, t_lin, settled, used.horizon, short
+            )
+        )
     return cells
 
 

@@ -100,14 +100,39 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
 
 def cmd_report(args: argparse.Namespace) -> int:
-    """Re-render a sweep's report from its saved results.json."""
+    """Re-render a sweep's report from its saved results.json, or with ``--all`` write the
+    results folder's index page."""
     from lct_opt.report.sweep.page import write_report
 
+    if args.all:
+        return _cmd_index(args)
+    if args.dir is None:
+        print(
+            "lct-opt: error: report needs a sweep folder, or --all for the index page",
+            file=sys.stderr,
+        )
+        return 2
     files = write_report(args.dir)
     if getattr(args, "json", False):
         print(json.dumps({"report": str(files.html), "headline": list(files.headline)}))
     else:
         print("\n".join([*files.headline, "", f"report: {files.html}"]))
+    return 0
+
+
+def _cmd_index(args: argparse.Namespace) -> int:
+    """``lct-opt report --all``: the index page of a results folder."""
+    from lct_opt.report.index import write_index
+
+    root = Path(args.dir) if args.dir else Path(args.out or "results")
+    if not root.is_dir():
+        print(f"lct-opt: error: no results folder {root}", file=sys.stderr)
+        return 2
+    files = write_index(root, args.out or root)
+    if getattr(args, "json", False):
+        print(json.dumps({"index": str(files.html), "headline": list(files.headline)}))
+    else:
+        print("\n".join([*files.headline, "", f"index: {files.html}"]))
     return 0
 
 
@@ -146,7 +171,28 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_sweep)
 
-    p = subparsers.add_parser("report", help="re-render a sweep's report from its results.json")
-    p.add_argument("dir", help="the sweep's output folder")
+    p = subparsers.add_parser(
+        "report",
+        help="re-render a sweep's report from its results.json; with --all, write the "
+        "results folder's index page",
+    )
+    p.add_argument(
+        "dir",
+        nargs="?",
+        default=None,
+        help="the sweep's output folder (with --all: the results folder, default --out)",
+    )
+    p.add_argument(
+        "--all",
+        action="store_true",
+        help="write index.html: every saved result (compare, gains, sweeps, analysis, "
+        "robust, embedded) summarised and linked, with no simulation",
+    )
+    p.add_argument(
+        "--out",
+        default=None,
+        metavar="DIR",
+        help="with --all: folder of index.html (default: the results folder, else ./results)",
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_report)

@@ -13,7 +13,7 @@ from lct_opt.io.atomic import atomic_write_json, atomic_write_text
 from lct_opt.io.runfile import write_run_file
 from lct_opt.report.frequency import write_frequency_report
 from lct_opt.report.robust import write_robust_report
-from lct_opt.report.stationary import comparison_tables
+from lct_opt.report.stationary import comparison_tables, plot_exact_vs_simulated
 from lct_opt.studies.analysis import AnalysisSet
 
 
@@ -22,20 +22,21 @@ def stationary_intro(seeds: tuple[int, ...]) -> str:
     return (
         "# Exact stationary RMS against the simulator\n\n"
         f'Default gains; simulated with gust_scaling = "expected", seeds {seeds[0]}..'
-        f"{seeds[-1]}, window as in each scenario. *exact*: bias and std of the linear "
-        "fine-tracking loop with the torque linearised about the mean wind; *(v^2)*: with the "
-        "dv^2 term kept (exact while v > 0). Simulated RMS = sqrt(mean over seeds of the "
-        "window mean square) +- its delta-method standard error; z = (simulated - exact mean "
-        "square) / its standard error. *tau slowest*: slowest closed-loop time constant; *tau "
-        "ringing*: that of the slowest oscillatory mode (the 13 Hz reflector mode in closed "
-        "loop), which the switch to fine tracking excites. *settled*: the window starts at "
-        "least 5 ringing time constants after fine tracking starts; otherwise the 20 s run "
-        "is still ringing in its window and the exact figure is the long-run limit, not the "
-        "window's value. The H-inf loops' slowest mode, the integrator shifted to -1e-3 "
-        "rad/s (1000 s), carries almost none of the error: with an 80 s run scored from "
-        "40 s H-inf+LQR-DOB agrees with the exact figure "
-        "(tests/analysis/test_stationary.py::"
-        "test_hinf_dob_agrees_once_its_13hz_mode_has_settled).\n\n"
+        f"{seeds[-1]}. *exact*: the stationary RMS of the linear fine-tracking loop with the "
+        "torque linearised about the mean wind; *(v^2)*: with the dv^2 term kept (exact while "
+        "v > 0). *simulated*: sqrt(mean over seeds of the window mean square) +- its "
+        "delta-method standard error; z = (simulated - exact mean square) / its standard "
+        "error. The simulation includes the slew, the switch to fine tracking, saturation and "
+        "the torque k_T v|v|, so it is scored where the run has settled: the window starts "
+        "at least 5 ringing time constants (the 13 Hz reflector mode in closed loop, which "
+        "the switch excites) after the last run's switch. Where the scenario's own window "
+        "starts too early (the H-inf loops), the run is made longer and a window of the same "
+        "length is scored later (*window*); its gust amplitude is rescaled so the gust "
+        "standard deviation, and the exact figure, are those of the 20 s scenario. (!) marks "
+        "a window that is still not settled. exact_vs_simulated.csv has every number, "
+        "including the ringing time constants and the estimate over the scenario's own "
+        "window; exact_vs_simulated.png shows the agreement.\n\n"
+        "![exact against simulated](exact_vs_simulated.png)\n\n"
     )
 
 
@@ -48,6 +49,7 @@ def write_analysis_set(aset: AnalysisSet, out_dir: str | Path) -> list[Path]:
         atomic_write_text(
             out / "stationary" / "exact_vs_simulated.md", stationary_intro(aset.seeds) + md
         ),
+        plot_exact_vs_simulated(aset.cells, out / "stationary" / "exact_vs_simulated.png"),
     ]
     files += write_frequency_report(list(aset.frequency), out / "frequency")
     files.append(

@@ -26,11 +26,17 @@ CSV_COLUMNS = (
 def summary_markdown(s: TuneSummary) -> str:
     """The summary table; change is tuned against the starting set, negative is better."""
     spec = s.spec
+    windows = sorted({tuple(r.window) for r in s.rows})
+    over = (
+        f"over {windows[0][0]:g}-{windows[0][1]:g} s"
+        if len(windows) == 1
+        else "over each scenario's scoring window"
+    )
     md = [
-        f"Held-out RMS over 10-20 s, arcsec, mean over seeds {list(spec.heldout_seeds)} "
+        f"Held-out RMS {over}, arcsec, mean over seeds {list(spec.heldout_seeds)} "
         f"(training seeds {list(spec.train_seeds)}); controller {spec.controller}; "
-        f"spec {spec.path.name if spec.path else ''}. Change: tuned against default, "
-        "negative is better.",
+        f"spec {spec.path.name if spec.path else '(given in memory)'}. Change: tuned against "
+        "the starting gain set, negative is better. " + _verdict(s),
         "",
         '| gain set | scenario | default (held-out) | tuned (held-out) | change | 3" |',
         "|---|---|---|---|---|---|",
@@ -41,6 +47,20 @@ def summary_markdown(s: TuneSummary) -> str:
             f"| {r.change_pct:+.1f} % | {'meets' if r.meets else 'misses'} |"
         )
     return "\n".join(md)
+
+
+def _verdict(s: TuneSummary) -> str:
+    """One sentence counted on the table's own rows: how many meet 3 arcsec and how many
+    improved on the starting set."""
+    n = len(s.rows)
+    if n == 0:
+        return "No rows."
+    meets = sum(r.meets for r in s.rows)
+    better = sum(r.tuned_heldout < r.default_heldout for r in s.rows)
+    return (
+        f'Tuned: meets 3" in {meets} of {n} row{"s" if n != 1 else ""}; lower held-out RMS '
+        f"than the starting set in {better} of {n}."
+    )
 
 
 def _csv_row(r: TuneRow) -> str:

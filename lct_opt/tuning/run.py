@@ -60,6 +60,8 @@ class TuneRow:
         Mean held-out RMS of the starting and the tuned set, arcsec.
     train_objective : float
         The tuned set's training objective, arcsec.
+    window : tuple of float
+        The scenario's scoring window, s.
     """
 
     gain_set: str
@@ -67,6 +69,7 @@ class TuneRow:
     default_heldout: float
     tuned_heldout: float
     train_objective: float
+    window: tuple[float, float] = (10.0, 20.0)
 
     @property
     def change_pct(self) -> float:
@@ -269,6 +272,7 @@ def run_tune_jobs(
     t0 = time.perf_counter()
     for job in jobs:
         res, gs, path = run_job(job, spec, model, base, out, hinf, resume, show_progress)
+        windows = {sc.name: (float(sc.window[0]), float(sc.window[1])) for sc in job.scenarios}
         sets.append(gs)
         files.append(path)
         timings[job.name] = res.wall_s
@@ -280,6 +284,7 @@ def run_tune_jobs(
                     float(np.mean(res.baseline_heldout_rms[sc])),
                     float(np.mean(res.heldout_rms[sc])),
                     res.objective,
+                    windows.get(sc, (10.0, 20.0)),
                 )
             )
     wall = time.perf_counter() - t0
