@@ -21,3 +21,5 @@ lct-opt sweep sweeps/default.toml --out results/sweeps/default
 lct-opt analyze report --out results/analysis --executor local --gains results/gains/v15-a6.json --gains results/gains/v20-a10.json --gains results/gains/robust.json
 lct-opt embedded --gains results/gains/v15-a6.json results/gains/v20-a10.json results/gains/robust.json --out results/embedded
 lct-opt export-c --gains results/gains/v15-a6.json --rate 1000 --out results/embedded/c_v15-a6 --json > results/embedded/export_c_v15-a6.json
+lct-opt report --all --out results  # results/index.html, from the saved results above
+python scripts/screenshot_report.py results /tmp/lct_index.png --height 6000  # no broken images

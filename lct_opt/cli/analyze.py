@@ -165,6 +165,7 @@ def cmd_robust(args: argparse.Namespace) -> int:
 
 def cmd_analyze_report(args: argparse.Namespace) -> int:
     """``lct-opt analyze report``: write the analysis results under a directory."""
+    from lct_opt.io import progress
     from lct_opt.io.progress import Stages
     from lct_opt.report.analysis import write_analysis_set
     from lct_opt.studies.analysis import run_analysis_set
@@ -182,6 +183,7 @@ def cmd_analyze_report(args: argparse.Namespace) -> int:
             force=args.force,
             progress=lambda stage, done, total: bars.report(stage, done, total=total),
         )
+    progress.note(f"writing the tables and figures under {args.out}")
     files = write_analysis_set(aset, args.out)
     emit(
         {"files": [str(f) for f in files]},

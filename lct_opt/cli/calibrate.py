@@ -38,21 +38,30 @@ def _lines(res, spec, rounds: int, path: Path | None) -> list[str]:
 
 def cmd_calibrate(args: argparse.Namespace) -> int:
     from lct_opt.controllers.gains import load_gains
+    from lct_opt.io.progress import Stages
     from lct_opt.model.params import load_model
     from lct_opt.tuning.calibrate import calibrate, write_calibration
     from lct_opt.tuning.spec import load_tuning_spec
 
     model = load_model(args.model, calibration=False)
     spec = load_tuning_spec(args.spec) if args.tune else None
-    res = calibrate(
-        model,
-        args.controller,
-        load_gains(args.gains),
-        list(range(args.seeds)),
-        hinf=args.hinf,
-        tune_spec=spec,
-        rounds=args.rounds,
-    )
+    with Stages("calibrate", {}, "eval") as bars:
+
+        def report(info: dict) -> None:
+            best = info.get("best")
+            shown = f'best {best:.4f}" (exact)' if isinstance(best, float) and best == best else ""
+            bars.report(info["stage"], int(info.get("evals", 0)), shown)
+
+        res = calibrate(
+            model,
+            args.controller,
+            load_gains(args.gains),
+            list(range(args.seeds)),
+            hinf=args.hinf,
+            tune_spec=spec,
+            rounds=args.rounds,
+            progress=report,
+        )
     path = None
     if not args.dry_run:
         path = Path(args.out) if args.out else default_out("calibration.toml")

@@ -16,6 +16,7 @@ from lct_opt.cli.common import (
 
 
 def cmd_embedded(args: argparse.Namespace) -> int:
+    from lct_opt.io import progress
     from lct_opt.io.progress import Stages
     from lct_opt.report.embedded import write_embedded
     from lct_opt.studies.embedded import embedded_grid
@@ -29,6 +30,7 @@ def cmd_embedded(args: argparse.Namespace) -> int:
             progress=lambda name, done, total: bars.report(name, done, total=total),
         )
     out = Path(args.out) if args.out else default_out("embedded")
+    progress.note(f"writing the tables and the figure under {out}")
     files = write_embedded(cells, out, model)
     text = Path(files[0]).read_text() + "\nwrote:\n" + "\n".join(f"  {f}" for f in files)
     emit({"cells": [c.__dict__ for c in cells], "files": [str(f) for f in files]}, args.json, text)

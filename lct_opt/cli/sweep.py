@@ -22,7 +22,7 @@ DEFAULT_OUT_ROOT = default_out("sweeps")
 
 def cmd_sweep(args: argparse.Namespace) -> int:
     """Run a sweep spec, then write its report; 130 when interrupted (cells stay cached)."""
-    from lct_opt.io.progress import progress_bar
+    from lct_opt.io.progress import note, progress_bar
     from lct_opt.parallel.executors import ExecutorOptions
     from lct_opt.report.sweep.page import write_report
     from lct_opt.studies.sweep.results import SweepProgress
@@ -70,6 +70,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
                 file=sys.stderr,
             )
             return 130
+    note(f"writing the report under {out}")
     files = write_report(out)
     s = res.stats
     summary = {

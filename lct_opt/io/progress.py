@@ -94,8 +94,11 @@ def note(text: str) -> None:
 
 
 def _count(n: int, unit: str) -> str:
-    """``n`` units, the unit in the plural when n is not 1 (``1 eval``, ``12 evals``)."""
-    return f"{n} {unit}" if n == 1 or unit.endswith("s") else f"{n} {unit}s"
+    """``n`` units, the unit in the plural when n is not 1 (``1 eval``, ``12 evals``,
+    ``2 batches``)."""
+    if n == 1 or unit.endswith("s"):
+        return f"{n} {unit}"
+    return f"{n} {unit}es" if unit.endswith(("ch", "sh", "x")) else f"{n} {unit}s"
 
 
 def _seconds(s: float) -> str:

@@ -177,7 +177,11 @@ def _compare(page: _Page, folder: str, title: str, anchor: str) -> _Section | No
         body.append(raw(f"<ul>{items}</ul>"))
         lines.append(f"{title}: {held} of {len(claims)} of the paper's claims hold on this model.")
     base = page.root / folder
-    figs = sorted(base.glob("error_traces_a*.png")) + [base / "step_responses.png"]
+    traces = sorted(
+        base.glob("error_traces_a*.png"),
+        key=lambda p: (len(p.stem), p.stem),  # a2, a6, a10: by gust amplitude
+    )
+    figs = [*traces, base / "step_responses.png"]
     body.append(page.thumbs([(p, p.stem.replace("_", " ")) for p in figs]))
     body.append(page.links([base / "table.md", base / "claims.md", base / "table.csv"]))
     return _Section(anchor, title, join(body), tuple(lines))

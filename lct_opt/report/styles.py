@@ -39,8 +39,9 @@ PALETTE = (
 LINESTYLES = ("-", "--", "-.", ":")
 """Line styles, in the order a controller's entries receive them."""
 
-MARKERS = ("o", "s", "^", "D", "v", "P", "X", "*")
-"""Markers, in the order a controller's entries receive them."""
+MARKERS = ("o", "s", "D", "v", "P", "X", "*")
+"""Markers, in the order a controller's entries receive them (no "^": the sweep's tolerance
+figure uses it for "beyond the grid")."""
 
 
 @dataclass(frozen=True)

@@ -9,6 +9,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -120,17 +121,30 @@ def _fit_constants(
     k0: float,
     L0: float,
     L_u_range: tuple[float, float],
+    progress: Callable[[dict], None] | None = None,
 ) -> tuple[float, float, dict[str, float]]:
-    """Least squares on log(achieved/target) over (log k_T, log L_u), within bounds."""
+    """Least squares on log(achieved/target) over (log k_T, log L_u), within bounds.
+
+    ``progress`` gets ``{"stage": "fit", "evals": n}`` after each evaluation of the residual.
+    """
     names = list(PAPER_TARGETS)
     targets = np.array([PAPER_TARGETS[n] for n in names])
+    evals = 0
 
     def resid(z: np.ndarray) -> np.ndarray:
+        nonlocal evals
         try:
             r = _rms(model, math.exp(z[0]), math.exp(z[1]), controller, gains, seeds, hinf)
         except RuntimeError:
             return np.full(len(names), 10.0)
+        finally:
+            evals += 1
+            if progress is not None:
+                progress({"stage": "fit", "evals": evals})
         return np.log(np.array([r[n] for n in names]) / targets)
+
+    if progress is not None:
+        progress({"stage": "fit", "evals": 0})
 
     # Start: level from k_T (RMS scales with k_T in the linear regime) at the given L_u.
     r0 = _rms(model, k0, L0, controller, gains, seeds, hinf)
@@ -156,6 +170,7 @@ def calibrate(
     gains_per_scenario: dict[str, GainSet] | None = None,
     tune_spec=None,
     rounds: int = 2,
+    progress: Callable[[dict], None] | None = None,
 ) -> CalibrationResult:
     """Fit k_T and L_u to the paper's two published RMS values.
 
@@ -169,6 +184,10 @@ def calibrate(
     With ``tune_spec`` (a TuningSpec), the DOB-CPC parameters are tuned inside the fit, as
     the paper tuned them case by case: each round tunes both target cases at the current
     constants, then refits the constants with those gains.
+
+    ``progress``, when given, gets a dict per step: ``{"stage": "fit", "evals": n}`` in the
+    fit, and the tuner's reports (:data:`lct_opt.tuning.optimizers.ProgressFn`) with the
+    stage prefixed by the target case (``"v15-a6 cma"``) while tuning.
     """
     t0 = time.perf_counter()
     base = gains or GainSet()
@@ -182,8 +201,10 @@ def calibrate(
     n_rounds = rounds if tune_spec is not None else 1
     for _ in range(n_rounds):
         if tune_spec is not None:
-            per = _tune_targets(model, k_T, L_u, per, tune_spec, hinf)
-        k_T, L_u, ach = _fit_constants(model, controller, per, seeds, hinf, k_T, L_u, L_u_range)
+            per = _tune_targets(model, k_T, L_u, per, tune_spec, hinf, progress)
+        k_T, L_u, ach = _fit_constants(
+            model, controller, per, seeds, hinf, k_T, L_u, L_u_range, progress
+        )
     resid = max(abs(ach[n] / PAPER_TARGETS[n] - 1) for n in PAPER_TARGETS)
     return CalibrationResult(
         k_T,
@@ -202,7 +223,13 @@ def calibrate(
 
 
 def _tune_targets(
-    model: ModelData, k_T: float, L_u: float, start: dict[str, GainSet], spec, hinf
+    model: ModelData,
+    k_T: float,
+    L_u: float,
+    start: dict[str, GainSet],
+    spec,
+    hinf,
+    progress: Callable[[dict], None] | None = None,
 ) -> dict[str, GainSet]:
     from lct_opt.tuning.objective import TuningObjective
     from lct_opt.tuning.optimizers import tune
@@ -214,7 +241,13 @@ def _tune_targets(
         sc = [load_scenario(name)]
         obj = TuningObjective(spec, sc, m, start[name], hinf)
         held = TuningObjective(spec, sc, m, start[name], hinf, seeds=spec.heldout_seeds)
-        out[name] = tune(obj, held).gains
+        report = None
+        if progress is not None:
+
+            def report(info: dict, name: str = name) -> None:
+                progress({**info, "stage": f"{name} {info['stage']}"})
+
+        out[name] = tune(obj, held, progress=report).gains
     return out
 
 

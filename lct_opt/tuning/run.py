@@ -179,6 +179,8 @@ def tune(
     """
     from lct_opt.model.params import load_model
 
+    if progress:
+        progress({"stage": "start", "evals": 0, "best": math.nan})  # before any compilation
     scs = [scenarios] if isinstance(scenarios, Scenario) else list(scenarios)
     sp = spec if isinstance(spec, TuningSpec) else load_tuning_spec(spec)
     m = load_model() if model is None else model
@@ -194,7 +196,7 @@ STAGE_NAMES = {
     "cma": "CMA-ES",
     "de": "differential evolution",
     "ipopt": "IPOPT polish",
-    "score": "scoring on training and held-out seeds",
+    "score": "scoring (training and held-out seeds)",
 }
 """How the tuning stages are named in progress lines."""
 
