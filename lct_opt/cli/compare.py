@@ -19,7 +19,7 @@ from lct_opt.cli.common import (
 
 def cmd_compare(args: argparse.Namespace) -> int:
     from lct_opt.controllers.gains import load_gains
-    from lct_opt.io.progress import progress_bar
+    from lct_opt.io.progress import note, progress_bar
     from lct_opt.io.runfile import write_run_file
     from lct_opt.report.compare import (
         claims_text,
@@ -50,6 +50,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else default_out("compare")
     files = write_comparison(cmp, claims, out)
     if not args.no_figures:
+        note(f"drawing the error traces and step responses under {out}")
         files += error_trace_figures(model, gains, out, hinf=args.hinf)
         files.append(step_response_figure(model, base, out, hinf=args.hinf))
     files.append(write_run_file(out, "compare", {"grid": cmp.wall_s}))

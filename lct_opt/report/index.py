@@ -25,9 +25,10 @@ LABELS = {"p": "P", "hinf": "H-inf", "p+lqrdob": "P+LQR-DOB", "hinf+lqrdob": "H-
 """Display names of the controllers (as lct_opt.controllers.catalog labels them)."""
 
 EXTRA_CSS = (
-    "<style>.thumbs{display:flex;flex-wrap:wrap;gap:10px}.thumbs a{display:block;"
-    "width:420px;border:1px solid #d5d5dc;padding:4px;text-decoration:none;color:#333;"
-    "font-size:0.8em}.thumbs img{width:100%;margin:0 0 3px}nav a{margin-right:12px}"
+    "<style>.thumbs{display:flex;flex-wrap:wrap;gap:10px;align-items:flex-start}"
+    ".thumbs a{display:block;width:420px;border:1px solid #d5d5dc;padding:4px;"
+    "text-decoration:none;color:#333;font-size:0.8em}.thumbs a.wide{width:860px}"
+    ".thumbs img{width:100%;margin:0 0 3px}nav a{margin-right:12px}"
     ".missing{color:#8a5a00}</style>"
 )
 """The index page's own styles (thumbnails, navigation), beside the shared style sheet."""
@@ -89,11 +90,21 @@ class _Page:
                 continue
             self.images.append(p)
             src = html.escape(self.rel(p))
+            wide = " class='wide'" if _aspect(p) > 2.2 else ""
             cells.append(
-                f'<a href="{src}"><img src="{src}" alt="{html.escape(caption)}">'
+                f'<a href="{src}"{wide}><img src="{src}" alt="{html.escape(caption)}">'
                 f"{html.escape(caption)}</a>"
             )
         return raw(f"<div class='thumbs'>{''.join(cells)}</div>") if cells else Fragment()
+
+
+def _aspect(p: Path) -> float:
+    """Width over height of a PNG, from its header (1 when it is not a readable PNG)."""
+    head = p.read_bytes()[:24]
+    if head[:8] != b"\x89PNG\r\n\x1a\n" or len(head) < 24:
+        return 1.0
+    w, h = int.from_bytes(head[16:20], "big"), int.from_bytes(head[20:24], "big")
+    return w / h if h else 1.0
 
 
 def _load(p: Path) -> Any:

@@ -84,7 +84,6 @@ def run_analysis_set(
         (one unit per scenario), ``margins`` (one per controller), then ``robust <label>``
         (one per batch of plants, and the nominal plant) for each gain set.
     """
-    from lct_opt.analysis.frequency import analyze_controller
     from lct_opt.analysis.robust import run_robust
     from lct_opt.analysis.robust_spec import load_robust_spec
     from lct_opt.analysis.validation import compare_grid
@@ -106,14 +105,7 @@ def run_analysis_set(
         executor=opts,
         progress=report("exact against simulated"),
     )
-    frequency = []
-    tick = report("margins")
-    if tick is not None:
-        tick(0, len(defaults))
-    for k, s in enumerate(defaults):
-        frequency.append(analyze_controller(s.setup, model, label=s.setup.name))
-        if tick is not None:
-            tick(k + 1, len(defaults))
+    frequency = _margins(model, defaults, report("margins"))
     rspec = load_robust_spec(spec)
     sources = _robust_sources(model, defaults, rspec.controllers, gains, hinf, force)
     robust = [
@@ -129,6 +121,22 @@ def run_analysis_set(
         for s in sources
     ]
     return AnalysisSet(cells, tuple(seeds), frequency, robust)
+
+
+def _margins(
+    model: ModelData, defaults: Sequence[GainSource], tick: Callable[[int, int], None] | None
+) -> list[FrequencyAnalysis]:
+    """Frequency analyses of the default controllers, ``tick(done, total)`` as they go."""
+    from lct_opt.analysis.frequency import analyze_controller
+
+    out = []
+    for k, s in enumerate(defaults):
+        if tick is not None:
+            tick(k, len(defaults))
+        out.append(analyze_controller(s.setup, model, label=s.setup.name))
+    if tick is not None:
+        tick(len(defaults), len(defaults))
+    return out
 
 
 def _robust_sources(
