@@ -27,3 +27,5 @@ lct-opt export-c --gains results/gains/v15-a6.json --rate 1000 --out results/emb
 if [ "${WITH_RECONSTRUCTION:-0}" = 1 ]; then  # the drive-reconstruction study (about 20 minutes)
   lct-opt reconstruct --seeds 100-131 --out results/reconstruction
 fi
+lct-opt report --all --out results  # results/index.html, from the saved results above
+python scripts/screenshot_report.py results /tmp/lct_index.png --height 6000  # no broken images

@@ -58,6 +58,7 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     import dataclasses
 
     from lct_opt.controllers.gains import load_gains
+    from lct_opt.io.progress import Stages
     from lct_opt.io.runfile import write_run_file
     from lct_opt.model.params import load_model
     from lct_opt.tuning.calibrate import calibrate, write_calibration
@@ -65,18 +66,26 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
 
     model = load_model(args.model, calibration=False)
     spec = load_tuning_spec(args.spec or "paper_protocol") if args.tune else None
-    res = calibrate(
-        model,
-        args.controller,
-        load_gains(args.gains),
-        hinf=args.hinf,
-        tune_spec=spec,
-        rounds=args.rounds,
-        fit_L_u=args.fit_L_u,
-        fit_area=args.fit_area,
-        fit_seeds=args.fit_seeds,
-        report_seeds=args.report_seeds,
-    )
+    with Stages("calibrate", {}, "eval") as bars:
+
+        def report(info: dict) -> None:
+            best = info.get("best")
+            shown = f'best {best:.4f}" (exact)' if isinstance(best, float) and best == best else ""
+            bars.report(info["stage"], int(info.get("evals", 0)), shown)
+
+        res = calibrate(
+            model,
+            args.controller,
+            load_gains(args.gains),
+            hinf=args.hinf,
+            tune_spec=spec,
+            rounds=args.rounds,
+            fit_L_u=args.fit_L_u,
+            fit_area=args.fit_area,
+            fit_seeds=args.fit_seeds,
+            report_seeds=args.report_seeds,
+            progress=report,
+        )
     path = None
     if not args.dry_run:
         path = Path(args.out) if args.out else default_out("calibration.toml")

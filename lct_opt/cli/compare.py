@@ -62,7 +62,7 @@ def _seeds(args: argparse.Namespace, train: set[int]) -> list[int]:
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
-    from lct_opt.io.progress import progress_bar
+    from lct_opt.io.progress import note, progress_bar
     from lct_opt.io.runfile import write_run_file
     from lct_opt.report.compare import (
         claims_text,
@@ -78,7 +78,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else default_out("compare")
     gains, base, train, prov = _gains(args, model, out)
     seeds = _seeds(args, train)
-    with progress_bar(total=36, desc="compare", unit="cell", disable=args.json) as bar:
+    with progress_bar(total=36, desc="compare", unit="cell") as bar:
         cmp = run_comparison(
             model,
             gains,
@@ -91,6 +91,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     claims = judge_claims(cmp, hinf_context(model, args.hinf))
     files = write_comparison(cmp, claims, out)
     if not args.no_figures:
+        note(f"drawing the error traces and step responses under {out}")
         files += error_trace_figures(error_traces(model, gains, seeds[0], args.hinf), out)
         files.append(step_response_figure(step_traces(model, base, seeds[0], args.hinf), out))
     files.append(write_run_file(out, f"compare --protocol {args.protocol}", {"grid": cmp.wall_s}))

@@ -20,7 +20,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -236,11 +236,20 @@ def _fit(
     z0: np.ndarray,
     corr: np.ndarray,
     free: _Free,
+    progress: Callable[[dict], None] | None = None,
 ) -> np.ndarray:
-    """Least squares on log(corr * stationary / target) within the bounds."""
+    """Least squares on log(corr * stationary / target) within the bounds.
+
+    ``progress`` gets ``{"stage": "fit", "evals": n}`` after each evaluation of the residual.
+    """
     targets = np.array(list(PAPER_TARGETS.values()))
+    evals = 0
 
     def resid(z: np.ndarray) -> np.ndarray:
+        nonlocal evals
+        evals += 1
+        if progress is not None:
+            progress({"stage": "fit", "evals": evals})
         r = corr * _stationary(free.apply(model, z), controller, gains, hinf)
         if not np.all(np.isfinite(r)):
             return np.full(targets.size, 10.0)
@@ -254,11 +263,30 @@ def _fit(
     return sol.x
 
 
-def _tune(model: ModelData, controller: str, start: dict[str, GainSet], spec, hinf) -> dict:
+def _tune(
+    model: ModelData,
+    controller: str,
+    start: dict[str, GainSet],
+    spec,
+    hinf,
+    progress: Callable[[dict], None] | None = None,
+) -> dict:
+    """Tune both target cases; the tuner's reports go to ``progress`` with the case prefixed."""
     from lct_opt.tuning.run import tune
 
     sp = dataclasses.replace(spec, controller=controller)
-    return {n: tune(load_scenario(n), sp, model, start[n], hinf)[1].gains for n in PAPER_TARGETS}
+    out = {}
+    for name in PAPER_TARGETS:
+        report = None
+        if progress is not None:
+
+            def report(info: dict, name: str = name) -> None:
+                progress({**info, "stage": f"{name} {info['stage']}"})
+
+        out[name] = tune(load_scenario(name), sp, model, start[name], hinf, progress=report)[
+            1
+        ].gains
+    return out
 
 
 def _targets(
@@ -304,6 +332,7 @@ def calibrate(
     fit_area: bool = False,
     fit_seeds: Sequence[int] = FIT_SEEDS,
     report_seeds: Sequence[int] = REPORT_SEEDS,
+    progress: Callable[[dict], None] | None = None,
 ) -> CalibrationResult:
     """Fit the wind constants to Table 5 on expectations.
 
@@ -331,6 +360,10 @@ def calibrate(
     fit_seeds, report_seeds : sequence of int
         Seeds of the simulated correction and of the reported expectations; they must not
         overlap, so that the reported expectations are held out.
+    progress : callable, optional
+        Gets a dict per step: ``{"stage": "fit", "evals": n}`` in the fit, and the tuner's
+        reports (:data:`lct_opt.tuning.optimizers.ProgressFn`) with the stage prefixed by the
+        target case (``"v15-a6 cma"``) while tuning.
     """
     overlap = sorted(set(fit_seeds) & set(report_seeds))
     if overlap:
@@ -346,12 +379,12 @@ def calibrate(
     for _ in range(max(rounds, 1)):
         m = free.apply(model, z)
         if tune_spec is not None:
-            per = _tune(m, controller, per, tune_spec, hinf)
+            per = _tune(m, controller, per, tune_spec, hinf, progress)
         sim = _simulated(m, controller, per, fit_seeds, hinf)
         stat = _stationary(m, controller, per, hinf)
         corr = np.array([np.mean(sim[n]) for n in PAPER_TARGETS]) / stat
         corr = np.where(np.isfinite(corr), corr, 1.0)
-        z = _fit(model, controller, per, hinf, z, corr, free)
+        z = _fit(model, controller, per, hinf, z, corr, free, progress)
     m = free.apply(model, z)
     targets, spread = _targets(m, controller, per, hinf, report_seeds)
     res = CalibrationResult(

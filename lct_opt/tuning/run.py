@@ -9,15 +9,16 @@ beside it. Optimisation is in :mod:`lct_opt.tuning.optimizers`, the file format 
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from lct_opt.controllers.gains import GainSet
-from lct_opt.io.progress import progress_bar
+from lct_opt.io.progress import Stages
 from lct_opt.io.resources import display_path
 from lct_opt.io.runfile import write_run_file
 from lct_opt.model.paper import REQUIREMENT_ARCSEC
@@ -59,6 +60,8 @@ class TuneRow:
         Mean held-out RMS of the starting and the tuned set, arcsec.
     train_objective : float
         The tuned set's training objective, arcsec.
+    window : tuple of float
+        The scenario's scoring window, s.
     """
 
     gain_set: str
@@ -66,6 +69,7 @@ class TuneRow:
     default_heldout: float
     tuned_heldout: float
     train_objective: float
+    window: tuple[float, float] = (10.0, 20.0)
 
     @property
     def change_pct(self) -> float:
@@ -175,6 +179,8 @@ def tune(
     """
     from lct_opt.model.params import load_model
 
+    if progress:
+        progress({"stage": "start", "evals": 0, "best": math.nan})  # before any compilation
     scs = [scenarios] if isinstance(scenarios, Scenario) else list(scenarios)
     sp = spec if isinstance(spec, TuningSpec) else load_tuning_spec(spec)
     m = load_model() if model is None else model
@@ -185,17 +191,44 @@ def tune(
     return tuned_gain_set(res, obj, sp, g, m), res
 
 
-def _progress(bar, total: int, global_evals: int, t0: float) -> Callable[[dict], None]:
-    def update(info: dict) -> None:
-        done = info.get("evals", global_evals) + (
-            info.get("grads", 0) if info["stage"] == "ipopt" else 0
-        )
-        bar.n = min(done, total)
-        best = info.get("best", info.get("smoothed"))
-        bar.set_postfix_str(f'{info["stage"]} best {best:.4f}" {time.perf_counter() - t0:.0f}s')
-        bar.refresh()
+STAGE_NAMES = {
+    "start": "start point",
+    "cma": "CMA-ES",
+    "de": "differential evolution",
+    "ipopt": "IPOPT polish",
+    "score": "scoring (training and held-out seeds)",
+}
+"""How the tuning stages are named in progress lines."""
 
-    return update
+
+class _TuneProgress:
+    """The optimiser's reports drawn as one bar per stage, with the best EXACT objective.
+
+    The IPOPT stage's smoothed trial values are never shown as "best": its reports carry the
+    best exact value from before the stage, and the stage's own exact value once it ends.
+    """
+
+    def __init__(self, name: str, spec: TuningSpec, disable: bool) -> None:
+        opt = spec.optimizer
+        totals = {
+            "start": 1,
+            "cma": opt.global_evals,
+            "de": opt.global_evals,
+            "ipopt": opt.ipopt_evals,
+            "score": 4,
+        }
+        self.stages = Stages(f"tune {name}", totals, "eval", disable, STAGE_NAMES)
+        self.best = math.inf
+        self.t0 = time.perf_counter()
+
+    def __call__(self, info: dict) -> None:
+        best = info.get("best", math.nan)
+        if best is not None and math.isfinite(best):
+            self.best = min(self.best, float(best))
+        shown = f'best {self.best:.4f}" (exact)' if math.isfinite(self.best) else "best -"
+        if info["stage"] == "ipopt" and "smoothed" in info:
+            shown += f', trial {info["smoothed"]:.4f}" (smoothed)'
+        self.stages.report(info["stage"], int(info.get("evals", 0)), shown)
 
 
 def run_job(
@@ -211,9 +244,8 @@ def run_job(
     """Tune one job and write ``out/<name>.json``."""
     if job.robust:
         spec = dataclasses.replace(spec, objective="worst")
-    total = spec.optimizer.global_evals + spec.optimizer.ipopt_iter
-    t0 = time.perf_counter()
-    with progress_bar(total, f"tune {job.name}", "eval", disable=not show_progress) as bar:
+    report = _TuneProgress(job.name, spec, disable=not show_progress)
+    with report.stages:
         gs, res = tune(
             job.scenarios,
             spec,
@@ -222,7 +254,7 @@ def run_job(
             hinf,
             out / ".checkpoints" / f"{job.name}.ckpt",
             resume,
-            _progress(bar, total, spec.optimizer.global_evals, t0),
+            report,
         )
     return res, gs, gs.write(out / f"{job.name}.json")
 
@@ -242,6 +274,7 @@ def run_tune_jobs(
     t0 = time.perf_counter()
     for job in jobs:
         res, gs, path = run_job(job, spec, model, base, out, hinf, resume, show_progress)
+        windows = {sc.name: (float(sc.window[0]), float(sc.window[1])) for sc in job.scenarios}
         sets.append(gs)
         files.append(path)
         timings[job.name] = res.wall_s
@@ -253,6 +286,7 @@ def run_tune_jobs(
                     float(np.mean(res.baseline_heldout_rms[sc])),
                     float(np.mean(res.heldout_rms[sc])),
                     res.objective,
+                    windows.get(sc, (10.0, 20.0)),
                 )
             )
     wall = time.perf_counter() - t0
