@@ -11,7 +11,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from lct_opt.io.errors import LctOptError
+from lct_opt.io.errors import LctOptError, OutputBusyError, ResourceLimitError
 
 EXIT_OK = 0
 """Success."""
@@ -27,8 +27,13 @@ EXIT_INFEASIBLE = 5
 EXIT_REFUSED = 6
 """``export-c``, ``export-mat``, ``export-fmu``: the export was refused (unstable at that
 rate; ``export-fmu`` also without gcc or off x86-64 Linux)."""
+EXIT_TOO_BIG = ResourceLimitError.exit_code
+"""The run would need more memory than the limit (``--max-memory``, ``$LCT_OPT_MAX_MEMORY``)
+or a delay line longer than the limit; refused before anything is allocated."""
 EXIT_INTERNAL = 70
 """An internal error (a bug): one line, and the traceback under ``--debug``."""
+EXIT_BUSY = OutputBusyError.exit_code
+"""``tune``, ``sweep``: another run holds the lock on the same ``--out`` (``--wait`` queues)."""
 EXIT_INTERRUPTED = 130
 """Interrupted (Ctrl-C); resumable work is checkpointed."""
 
@@ -39,7 +44,9 @@ EXIT_CODES = {
     EXIT_UNSTABLE_DESIGN: "synth: the controller does not stabilise the true plant",
     EXIT_INFEASIBLE: "tune: no point satisfies the hard constraints",
     EXIT_REFUSED: "export-c/-mat/-fmu: export refused (unstable at that rate, or no gcc)",
+    EXIT_TOO_BIG: "refused before allocating: above the memory or delay limit (--max-memory)",
     EXIT_INTERNAL: "internal error (a bug; --debug prints the traceback)",
+    EXIT_BUSY: "tune/sweep: another run is writing into the same --out (--wait queues)",
     EXIT_INTERRUPTED: "interrupted; resume with the same command",
 }
 """Every exit status of ``lct-opt``, as the README's table lists them."""

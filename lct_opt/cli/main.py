@@ -81,7 +81,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(args.func(args))
     except LctOptError as exc:
         print(f"lct-opt: error: {exc}", file=sys.stderr)
-        return EXIT_USAGE
+        return int(getattr(exc, "exit_code", EXIT_USAGE))
     except KeyboardInterrupt:
         print("lct-opt: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED

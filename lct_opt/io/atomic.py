@@ -15,8 +15,12 @@ from pathlib import Path
 from typing import Any
 
 
-def atomic_write_text(path: str | Path, text: str) -> Path:
-    """Write ``text`` to ``path`` so readers see the old file or the new one, never half."""
+def atomic_write_text(path: str | Path, text: str, mode: int = 0o644) -> Path:
+    """Write ``text`` to ``path`` so readers see the old file or the new one, never half.
+
+    The temporary file has a unique name in the target folder (two writers never share
+    one), is flushed and fsynced, given ``mode`` and renamed over ``path``.
+    """
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", dir=p.parent)
@@ -25,7 +29,7 @@ def atomic_write_text(path: str | Path, text: str) -> Path:
             fh.write(text)
             fh.flush()
             os.fsync(fh.fileno())
-        os.chmod(tmp, 0o644)  # mkstemp makes 0600; results are meant to be read by others
+        os.chmod(tmp, mode)  # mkstemp makes 0600; results are meant to be read by others
         os.replace(tmp, p)
     finally:
         if os.path.exists(tmp):

@@ -6,7 +6,15 @@ from pathlib import Path
 
 
 class LctOptError(Exception):
-    """Base class of every error the toolbox raises on purpose."""
+    """Base class of every error the toolbox raises on purpose.
+
+    Attributes
+    ----------
+    exit_code : int
+        The ``lct-opt`` exit status it ends a command with (2: bad input or options).
+    """
+
+    exit_code = 2
 
 
 class ConfigError(LctOptError, ValueError):
@@ -41,3 +49,28 @@ class SynthesisError(LctOptError):
 
 class SimulationError(LctOptError):
     """A simulation could not be set up (not raised for divergence, which is a result)."""
+
+
+class ResourceLimitError(LctOptError):
+    """A run would need more memory (or a longer delay line) than the configured limit.
+
+    Raised before anything is allocated; the message gives the estimate, the limit and how
+    to raise it or shrink the run.
+    """
+
+    exit_code = 7
+
+
+class OutputBusyError(LctOptError):
+    """Another ``lct-opt`` process holds the lock on the same ``--out`` folder."""
+
+    exit_code = 75
+
+
+class UntrustedFileError(LctOptError):
+    """A file or folder that could run code here (a compiled library, the cache folder) is
+    not owned by this user, is writable by others, or does not match its recorded hash."""
+
+
+class ClusterError(LctOptError):
+    """The Dask scheduler named by ``--cluster`` cannot be reached or refuses us."""

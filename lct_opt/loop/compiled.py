@@ -19,6 +19,9 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from lct_opt.io import private
+from lct_opt.io.errors import UntrustedFileError
+
 CASADI_VERSION: str = ca.__version__  # type: ignore[attr-defined, unused-ignore]
 """The CasADi version (part of every cache key). Its type stubs, where it has them, omit it."""
 
@@ -67,8 +70,9 @@ def compile_functions(
         False when the interpreted fallback is used.
     """
     digest = hashlib.sha256(f"{key}|casadi{CASADI_VERSION}|{CFLAGS}".encode()).hexdigest()[:24]
-    so = cache_dir() / f"lct_{digest}.so"
-    if not so.exists():
+    folder = private.private_dir(cache_dir())
+    so = folder / f"lct_{digest}.so"
+    if not _trusted(so, quiet=True):
         cc = find_compiler()
         if cc is None:
             warnings.warn(
@@ -78,8 +82,35 @@ def compile_functions(
                 stacklevel=3,
             )
             return {f.name(): Interpreted(f) for f in build()}, False
-        _compile(build(), so, cc)
+        with private.entry_lock(so):
+            if not _trusted(so, quiet=False):
+                private.hash_record(so).unlink(missing_ok=True)
+                private.clean_stale_builds(folder)
+                _compile(build(), so, cc)
+                private.record_hash(so)
     return {n: NativeFunction(so, n) for n in names}, True
+
+
+def _trusted(so: Path, quiet: bool) -> bool:
+    """Whether the cached library ``so`` may be loaded: present, private, and with the
+    SHA-256 recorded when it was built. A library without a record (made by an older
+    version) is rebuilt. ``quiet`` answers False instead of raising on a refusal (the
+    caller looks again under the entry's lock, where a concurrent build has finished).
+
+    Raises
+    ------
+    UntrustedFileError
+        Unless ``quiet``: a library or record not private to this user, or a mismatch.
+    """
+    if not so.exists() or not private.has_hash_record(so):
+        return False
+    try:
+        private.verify(so)
+    except UntrustedFileError:
+        if quiet:
+            return False
+        raise
+    return True
 
 
 class NativeFunction:
@@ -152,8 +183,8 @@ class NativeFunction:
 
 
 def _compile(funcs: list[ca.Function], so: Path, cc: str) -> None:
-    so.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(dir=so.parent) as tmp:
+    so.parent.mkdir(mode=0o700, parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=so.parent, prefix=private.build_dir_name()) as tmp:
         cwd = Path(tmp)
         gen = ca.CodeGenerator("lct_gen.c", {"with_header": False})
         for f in funcs:
@@ -168,6 +199,7 @@ def _compile(funcs: list[ca.Function], so: Path, cc: str) -> None:
         )
         if proc.returncode != 0:
             raise RuntimeError(f"compiling the simulator failed:\n{proc.stderr[-2000:]}")
+        os.chmod(tmp_so, 0o700)
         os.replace(tmp_so, so)  # atomic: concurrent processes never see half a file
 
 

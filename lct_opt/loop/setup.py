@@ -59,7 +59,10 @@ def check_designed_for(K: StateSpaceController, plant: PlantParams, path: str | 
 
 def hinf_cache_file(plant: PlantParams) -> Path:
     """Where the H-inf controller synthesised for ``plant`` is cached (user cache folder)."""
-    return resources.cache_dir() / "controllers" / f"hinf_riccati_{plant.hash[:20]}.json"
+    from lct_opt.io.private import private_dir
+
+    folder = private_dir(private_dir(resources.cache_dir()) / "controllers")
+    return folder / f"hinf_riccati_{plant.hash[:20]}.json"
 
 
 def default_hinf(model: ModelData | None = None) -> StateSpaceController:
@@ -77,6 +80,9 @@ def default_hinf(model: ModelData | None = None) -> StateSpaceController:
         return shipped
     cached = hinf_cache_file(plant)
     if cached.is_file():
+        from lct_opt.io.private import check_private_file
+
+        check_private_file(cached)
         return _load(cached)
     from lct_opt.synth import synthesize
 

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import hashlib
 import math
-import pickle
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -20,11 +19,14 @@ import numpy as np
 
 from lct_opt.controllers.gains import GainSet
 from lct_opt.controllers.parameters import MOVES_SWITCH, TUNABLE
-from lct_opt.tuning.checkpoint import Checkpoint
+from lct_opt.io.errors import ConfigError
+from lct_opt.tuning.checkpoint import Checkpoint, CheckpointState, Generation
 from lct_opt.tuning.objective import TuningObjective
 from lct_opt.tuning.spec import MODEL_OBJECTIVES, TuningSpec
 
 ProgressFn = Callable[[dict], None]
+
+_CK_FIX = "delete the checkpoint, or run without --resume"
 
 
 @dataclass(frozen=True)
@@ -78,54 +80,75 @@ class TuneResult:
         return self._mean(self.baseline_heldout_rms)
 
 
+def _new_cma(spec: TuningSpec, x0: np.ndarray):
+    """A fresh CMA-ES instance in the unit box, seeded from the spec (deterministic)."""
+    import cma
+
+    opt = spec.optimizer
+    opts = {
+        "bounds": [0.0, 1.0],
+        "seed": opt.seed,
+        "verbose": -9,
+        "maxfevals": opt.global_evals,
+        "tolx": 1e-4,
+        "tolfun": 1e-5,
+    }
+    if opt.popsize:
+        opts["popsize"] = opt.popsize
+    np.random.seed(opt.seed)  # noqa: NPY002  (cma draws from the global generator)
+    return cma.CMAEvolutionStrategy(list(x0), opt.sigma0, opts)
+
+
+def _replay(es, state: CheckpointState, ck: Checkpoint) -> list[Generation]:
+    """Feed the stored generations to a fresh CMA-ES made with the same seed.
+
+    The optimiser asks for the same points again (it is deterministic), and is told the
+    stored values instead of evaluating them; a checkpoint whose points differ from what
+    the optimiser asks for is not this run's and is refused.
+    """
+    for i, g in enumerate(state.generations):
+        X = es.ask()
+        if np.asarray(X).shape != np.shape(g.X) or not np.array_equal(np.asarray(X), g.X):
+            raise ConfigError(
+                ck.path,
+                f"generations[{i}].X",
+                "the stored points are not those this run's optimiser asks for",
+                _CK_FIX,
+            )
+        es.tell(X, list(g.f))
+    return list(state.generations)
+
+
 def _global_cma(
     obj: TuningObjective,
     spec: TuningSpec,
     x0: np.ndarray,
     ck: Checkpoint,
+    state: CheckpointState | None,
     progress: ProgressFn | None,
 ) -> tuple[np.ndarray, float, dict]:
-    import cma
-
     opt = spec.optimizer
-    state = ck.load()
-    if state is not None and state.get("stage") == "global":
-        es = pickle.loads(state["es"])
-        np.random.set_state(state["np_state"])  # noqa: NPY002  (cma samples from it)
-        best_x, best_f, evals = state["best_x"], state["best_f"], state["evals"]
+    es = _new_cma(spec, x0)
+    if state is not None and state.stage == "global" and state.f0 is not None:
+        f0, gens = state.f0, _replay(es, state, ck)
     else:
-        opts = {
-            "bounds": [0.0, 1.0],
-            "seed": opt.seed,
-            "verbose": -9,
-            "maxfevals": opt.global_evals,
-            "tolx": 1e-4,
-            "tolfun": 1e-5,
-        }
-        if opt.popsize:
-            opts["popsize"] = opt.popsize
-        np.random.seed(opt.seed)  # noqa: NPY002  (cma draws from the global generator)
-        es = cma.CMAEvolutionStrategy(list(x0), opt.sigma0, opts)
-        f0 = obj.evaluate(x0).value
-        best_x, best_f, evals = x0.copy(), f0, 1
+        f0, gens = obj.evaluate(x0).value, []
+    best_x, best_f, evals = x0.copy(), f0, 1
+    for g in gens:
+        evals += len(g.f)
+        k = int(np.argmin(g.f))
+        if g.f[k] < best_f:
+            best_x, best_f = np.array(g.X[k]), float(g.f[k])
     while not es.stop() and evals < opt.global_evals:
         X = es.ask()
-        fs = [obj.evaluate(np.asarray(x)).value for x in X]
+        fs = [float(obj.evaluate(np.asarray(x)).value) for x in X]
         es.tell(X, fs)
         evals += len(X)
         k = int(np.argmin(fs))
         if fs[k] < best_f:
             best_x, best_f = np.asarray(X[k]).copy(), float(fs[k])
-        ck.save(
-            {
-                "stage": "global",
-                "es": pickle.dumps(es),
-                "np_state": np.random.get_state(),  # noqa: NPY002
-                "best_x": best_x,
-                "best_f": best_f,
-                "evals": evals,
-            }
-        )
+        gens.append(Generation(tuple(tuple(float(v) for v in x) for x in X), tuple(fs)))
+        ck.save(CheckpointState("global", f0=float(f0), generations=tuple(gens)))
         if progress:
             progress({"stage": "cma", "evals": evals, "best": best_f})
     return best_x, best_f, {"stage": "cma", "evals": evals, "best": best_f}
@@ -136,6 +159,7 @@ def _global_de(
     spec: TuningSpec,
     x0: np.ndarray,
     ck: Checkpoint,
+    state: CheckpointState | None,
     progress: ProgressFn | None,
 ) -> tuple[np.ndarray, float, dict]:
     import scipy.optimize
@@ -432,7 +456,7 @@ def tune(
 def _search(
     obj: TuningObjective,
     ck: Checkpoint,
-    state: dict[str, Any] | None,
+    state: CheckpointState | None,
     progress: ProgressFn | None,
 ) -> tuple[np.ndarray, list[dict]]:
     """The spec's stages from the start point (or from ``state``, a checkpoint taken after the
@@ -442,17 +466,28 @@ def _search(
     x0 = obj.start()
     stages: list[dict] = []
     x_best, f_best = x0, obj.evaluate(x0).value
-    if state is not None and state.get("stage") == "polish":
-        x_best, f_best = state["best_x"], state["best_f"]
-        stages = state["stages"]
+    if state is not None and state.stage == "polish" and state.best_x is not None:
+        if len(state.best_x) != len(x0):
+            raise ConfigError(
+                ck.path, "best_x", "has another number of parameters than the spec", _CK_FIX
+            )
+        x_best, f_best = np.array(state.best_x), float(state.best_f or 0.0)
+        stages = [dict(s) for s in state.stages]
     elif method in ("two-stage", "cma", "de"):
         # CMA-ES needs two dimensions at least; one parameter goes to differential evolution.
         glob = _global_de if (method == "de" or len(x0) < 2) else _global_cma
-        xg, fg, info = glob(obj, spec, x0, ck, progress)
+        xg, fg, info = glob(obj, spec, x0, ck, state, progress)
         stages.append(info)
         if fg < f_best:
             x_best, f_best = xg, fg
-        ck.save({"stage": "polish", "best_x": x_best, "best_f": f_best, "stages": stages})
+        ck.save(
+            CheckpointState(
+                "polish",
+                best_x=tuple(float(v) for v in x_best),
+                best_f=float(f_best),
+                stages=tuple(stages),
+            )
+        )
     if method in ("two-stage", "ipopt") and spec.objective in MODEL_OBJECTIVES:
         stages.append(
             {
