@@ -13,7 +13,16 @@ from __future__ import annotations
 import argparse
 import math
 
-from lct_opt.cli.common import add_model_options, emit, load_model_arg, positive_int, seed_list
+from lct_opt.cli.common import (
+    add_cluster_options,
+    add_model_options,
+    emit,
+    executor_options,
+    load_model_arg,
+    nonneg_int,
+    positive_int,
+    seed_list,
+)
 from lct_opt.controllers.catalog import CONTROLLER_NAMES
 from lct_opt.parallel.executors import EXECUTORS
 
@@ -26,9 +35,7 @@ def _scenarios(ref: str | None) -> list:
 
 
 def _executor(args: argparse.Namespace):
-    from lct_opt.parallel.executors import ExecutorOptions
-
-    return ExecutorOptions(kind=args.executor, workers=args.workers, cluster=args.cluster)
+    return executor_options(args, args.executor, args.workers)
 
 
 # ------------------------------------------------------------------------------ handlers
@@ -204,8 +211,10 @@ def _executor_args(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--executor", default="serial", choices=EXECUTORS, help="where batches run (default serial)"
     )
-    p.add_argument("--workers", type=int, default=0, help="worker processes (0: one per core)")
-    p.add_argument("--cluster", default=None, help="Dask scheduler address (tcp://host:8786)")
+    p.add_argument(
+        "--workers", type=nonneg_int, default=0, help="worker processes (0: one per core)"
+    )
+    add_cluster_options(p)
 
 
 def register(subparsers) -> None:

@@ -108,7 +108,7 @@ def add_sampling(p: argparse.ArgumentParser) -> None:
     )
     g.add_argument(
         "--delay",
-        type=nonneg_int,
+        type=delay_periods,
         default=0,
         metavar="N",
         help="measurement delay, controller periods",
@@ -197,3 +197,98 @@ def seed_list(text: str) -> tuple[int, ...]:
     if any(s < 0 for s in seeds) or len(set(seeds)) != len(seeds) or not seeds:
         raise argparse.ArgumentTypeError(f"seeds must be distinct integers >= 0, got {text!r}")
     return tuple(seeds)
+
+
+def positive_float(text: str) -> float:
+    """An argparse type: a finite number > 0."""
+    try:
+        val = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not 0 < val < float("inf"):
+        raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {text}")
+    return val
+
+
+def delay_periods(text: str) -> int:
+    """An argparse type: a measurement delay, 0 to the delay limit (controller periods)."""
+    from lct_opt.io.limits import DELAY_ENV, max_delay
+
+    val = nonneg_int(text)
+    limit = max_delay()
+    if val > limit:
+        raise argparse.ArgumentTypeError(
+            f"{val} controller periods is above the delay limit of {limit} (each period adds "
+            f"three states to the compiled loop); give a delay <= {limit}, or raise ${DELAY_ENV}"
+        )
+    return val
+
+
+def add_cluster_options(p: argparse.ArgumentParser) -> None:
+    """``--cluster`` and its security: ``--insecure``, the TLS files, ``--connect-timeout``."""
+    from lct_opt.parallel.executors import DEFAULT_CONNECT_TIMEOUT_S
+
+    p.add_argument(
+        "--cluster",
+        default=None,
+        metavar="ADDR",
+        help="Dask scheduler address, tls://host:8786 (with --tls-*) or tcp://host:8786 (with "
+        "--insecure); whoever runs that scheduler can run code in this process (default: a "
+        "LocalCluster on 127.0.0.1 with TLS)",
+    )
+    p.add_argument(
+        "--insecure",
+        action="store_true",
+        help="allow plain TCP: a LocalCluster without TLS (any local user could then run code "
+        "in its workers), or a tcp:// --cluster",
+    )
+    p.add_argument("--tls-ca-file", default=None, metavar="F", help="CA certificate (PEM)")
+    p.add_argument("--tls-cert", default=None, metavar="F", help="client certificate (PEM)")
+    p.add_argument("--tls-key", default=None, metavar="F", help="client private key (PEM)")
+    p.add_argument(
+        "--connect-timeout",
+        type=positive_float,
+        default=DEFAULT_CONNECT_TIMEOUT_S,
+        metavar="S",
+        help=f"seconds to wait for --cluster (default {DEFAULT_CONNECT_TIMEOUT_S:g})",
+    )
+
+
+def executor_options(args: argparse.Namespace, kind: str, workers: int, **kw: Any):
+    """The :class:`~lct_opt.parallel.executors.ExecutorOptions` of the cluster options.
+
+    Raises
+    ------
+    LctOptError
+        For a plain ``tcp://`` cluster without ``--insecure``, TLS files without a
+        ``tls://`` cluster, or a TLS file that does not exist.
+    """
+    from lct_opt.parallel.executors import ExecutorOptions, TlsFiles
+
+    addr = args.cluster
+    files = (args.tls_ca_file, args.tls_cert, args.tls_key)
+    if addr is not None and not addr.startswith("tls://") and not args.insecure:
+        raise LctOptError(
+            f"--cluster {addr}: a plain TCP scheduler lets anyone on the network read the "
+            "work and run code in this process. Fix: use tls://... with --tls-ca-file, "
+            "--tls-cert and --tls-key, or pass --insecure on a network you trust"
+        )
+    tls = None
+    if any(files):
+        if addr is None or not addr.startswith("tls://"):
+            raise LctOptError("--tls-*: the TLS files need a --cluster tls://host:port address")
+        if not (args.tls_ca_file and args.tls_cert):
+            raise LctOptError("--tls-*: give both --tls-ca-file and --tls-cert (and --tls-key)")
+        for opt, f in zip(("--tls-ca-file", "--tls-cert", "--tls-key"), files, strict=True):
+            if f is not None and not Path(f).is_file():
+                raise LctOptError(f"{opt} {f}: no such file. Fix: give the PEM file's path")
+        tls = TlsFiles(args.tls_ca_file, args.tls_cert, args.tls_key)
+    return ExecutorOptions(
+        kind=kind,
+        workers=workers,
+        cluster=addr,
+        insecure=args.insecure,
+        tls=tls,
+        connect_timeout=args.connect_timeout,
+        **kw,
+    )

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import sys
 from collections.abc import Sequence
 
@@ -27,7 +28,13 @@ from lct_opt.cli import (
     synth,
     tune,
 )
-from lct_opt.cli.common import EXIT_CODES, EXIT_INTERNAL, EXIT_INTERRUPTED, EXIT_USAGE
+from lct_opt.cli.common import (
+    EXIT_CODES,
+    EXIT_INTERNAL,
+    EXIT_INTERRUPTED,
+    EXIT_USAGE,
+    positive_float,
+)
 from lct_opt.io.errors import LctOptError
 
 COMMANDS = (
@@ -58,6 +65,14 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument(
         "--debug", action="store_true", help="on an internal error, print the full traceback"
     )
+    ap.add_argument(
+        "--max-memory",
+        type=positive_float,
+        default=None,
+        metavar="GIB",
+        help="refuse work estimated to need more memory than this, GiB (default "
+        "$LCT_OPT_MAX_MEMORY, else half of this machine's memory)",
+    )
     sub = ap.add_subparsers(dest="command", required=True)
     for mod in COMMANDS:
         mod.register(sub)
@@ -77,6 +92,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run ``lct-opt``; returns the exit status (see :data:`lct_opt.cli.common.EXIT_CODES`)."""
     args = build_parser().parse_args(argv)
     configure_process()
+    if args.max_memory is not None:
+        from lct_opt.io.limits import MEMORY_ENV
+
+        os.environ[MEMORY_ENV] = repr(args.max_memory)  # workers inherit it
     try:
         return int(args.func(args))
     except LctOptError as exc:

@@ -13,42 +13,20 @@ import json
 import sys
 from pathlib import Path
 
-from lct_opt.cli.common import default_out
+from lct_opt.cli.common import add_cluster_options, default_out, executor_options
 from lct_opt.parallel.executors import EXECUTORS
 
 DEFAULT_OUT_ROOT = default_out("sweeps")
 """``--out`` defaults to ``out/sweeps/<spec name>`` under the working directory."""
 
 
-def cmd_sweep(args: argparse.Namespace) -> int:
-    """Run a sweep spec, then write its report; 130 when interrupted (cells stay cached)."""
+def _run(spec, out: Path, options, quiet: bool):
+    """Run the sweep with a progress bar; None when interrupted (finished cells are cached)."""
     from lct_opt.io.progress import progress_bar
-    from lct_opt.parallel.executors import ExecutorOptions
-    from lct_opt.report.sweep.page import write_report
     from lct_opt.studies.sweep.results import SweepProgress
-    from lct_opt.studies.sweep.run import SweepOptions, run_sweep
-    from lct_opt.studies.sweep.spec import load_sweep_spec
+    from lct_opt.studies.sweep.run import run_sweep
 
-    spec = load_sweep_spec(args.spec)
-    out = Path(args.out) if args.out else DEFAULT_OUT_ROOT / spec.name
-    kind = args.executor or ("dask" if args.cluster else "local")
-    if args.cluster and kind != "dask":
-        print("lct-opt: error: --cluster needs --executor dask", file=sys.stderr)
-        return 2
-    if args.workers < 0 or args.batch_runs < 0:
-        print("lct-opt: error: --workers and --batch-runs must be >= 0", file=sys.stderr)
-        return 2
-    options = SweepOptions(
-        ExecutorOptions(
-            kind=kind,
-            workers=args.workers,
-            cluster=args.cluster,
-            tune_allocator=not args.keep_allocator,
-        ),
-        **({"batch_runs": args.batch_runs} if args.batch_runs else {}),
-    )
     total = spec.n_grid_cells + spec.n_param_cells
-    quiet = getattr(args, "json", False)
     with progress_bar(total, f"sweep {spec.name}", "cell", disable=quiet) as bar:
 
         def progress(p: SweepProgress) -> None:
@@ -62,14 +40,42 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             bar.refresh()
 
         try:
-            res = run_sweep(spec, out, options, progress)
+            return run_sweep(spec, out, options, progress)
         except KeyboardInterrupt:
             print(
                 f"lct-opt: interrupted; finished cells are cached under {out / 'cache'}; run the "
                 "same command again to continue",
                 file=sys.stderr,
             )
+            return None
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    """Run a sweep spec, then write its report; 130 when interrupted (cells stay cached)."""
+    from lct_opt.io.outlock import locked_output
+    from lct_opt.report.sweep.page import write_report
+    from lct_opt.studies.sweep.run import SweepOptions
+    from lct_opt.studies.sweep.spec import load_sweep_spec
+
+    spec = load_sweep_spec(args.spec)
+    out = Path(args.out) if args.out else DEFAULT_OUT_ROOT / spec.name
+    kind = args.executor or ("dask" if args.cluster else "local")
+    if args.cluster and kind != "dask":
+        print("lct-opt: error: --cluster needs --executor dask", file=sys.stderr)
+        return 2
+    if args.workers < 0 or args.batch_runs < 0:
+        print("lct-opt: error: --workers and --batch-runs must be >= 0", file=sys.stderr)
+        return 2
+    options = SweepOptions(
+        executor_options(args, kind, args.workers, tune_allocator=not args.keep_allocator),
+        **({"batch_runs": args.batch_runs} if args.batch_runs else {}),
+    )
+    quiet = getattr(args, "json", False)
+    with locked_output(out, wait=args.wait):
+        res = _run(spec, out, options, quiet)
+        if res is None:
             return 130
+        files = write_report(out)
     files = write_report(out)
     s = res.stats
     summary = {
@@ -124,11 +130,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default=None,
         help="serial, local process pool (default) or dask (default with --cluster)",
     )
+    add_cluster_options(p)
     p.add_argument(
-        "--cluster",
-        default=None,
-        help="Dask scheduler address, e.g. tcp://10.0.0.5:8786 (default: a LocalCluster on "
-        "127.0.0.1)",
+        "--wait",
+        action="store_true",
+        help="wait for another run writing into the same --out instead of refusing",
     )
     p.add_argument("--workers", type=int, default=0, help="worker processes (0: one per core)")
     p.add_argument(

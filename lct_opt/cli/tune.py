@@ -39,6 +39,7 @@ def _text(summary, files: list[Path]) -> str:
 
 def cmd_tune(args: argparse.Namespace) -> int:
     from lct_opt.controllers.gains import load_gains
+    from lct_opt.io.outlock import locked_output
     from lct_opt.report.tuning import write_summary
     from lct_opt.tuning.run import run_tune_jobs
     from lct_opt.tuning.spec import load_tuning_spec
@@ -47,27 +48,29 @@ def cmd_tune(args: argparse.Namespace) -> int:
     spec = load_tuning_spec(args.spec)
     base = load_gains(args.gains)
     out = Path(args.out) if args.out else default_out("gains")
-    try:
-        summary = run_tune_jobs(
-            _jobs(args),
-            spec,
-            model,
-            base,
-            out,
-            hinf=args.hinf,
-            resume=args.resume,
-            show_progress=not args.json,
-        )
-    except KeyboardInterrupt:
-        print(
-            "lct-opt: interrupted; the optimiser state is checkpointed under "
-            f"{out / '.checkpoints'}; continue with the same command and --resume",
-            file=sys.stderr,
-        )
-        return EXIT_INTERRUPTED
-    files = list(summary.files)
-    if len(summary.rows) > 1:
-        files += write_summary(summary, out)
+    jobs = _jobs(args)
+    with locked_output(out, wait=args.wait):
+        try:
+            summary = run_tune_jobs(
+                jobs,
+                spec,
+                model,
+                base,
+                out,
+                hinf=args.hinf,
+                resume=args.resume,
+                show_progress=not args.json,
+            )
+        except KeyboardInterrupt:
+            print(
+                "lct-opt: interrupted; the optimiser state is checkpointed under "
+                f"{out / '.checkpoints'}; continue with the same command and --resume",
+                file=sys.stderr,
+            )
+            return EXIT_INTERRUPTED
+        files = list(summary.files)
+        if len(summary.rows) > 1:
+            files += write_summary(summary, out)
     doc = {
         "rows": [
             {**r.__dict__, "change_pct": r.change_pct, "meets_3": r.meets} for r in summary.rows
@@ -120,4 +123,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="output folder for the gain sets (default out/gains)",
     )
     p.add_argument("--resume", action="store_true", help="continue from the checkpoint")
+    p.add_argument(
+        "--wait",
+        action="store_true",
+        help="wait for another run writing into the same --out instead of refusing",
+    )
     p.set_defaults(func=cmd_tune)

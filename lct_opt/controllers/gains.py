@@ -8,7 +8,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from lct_opt.controllers.parameters import BY_NAME, NUMERIC, POSITIVE, UNITS
+from lct_opt.controllers.parameters import BY_NAME, NUMERIC, PLAUSIBLE, POSITIVE, UNITS
 from lct_opt.io import resources
 from lct_opt.io.errors import ConfigError
 from lct_opt.io.toml import Fields, load_toml
@@ -79,6 +79,12 @@ class GainSet:
                 raise ValueError(f"{name}: must be finite, got {v}")
             if name in POSITIVE and v <= 0:
                 raise ValueError(f"{name}: must be > 0 ({BY_NAME[name].description}), got {v}")
+            lo, hi = PLAUSIBLE[name]
+            if not lo <= v <= hi:
+                raise ValueError(
+                    f"{name}: {v:g} {UNITS[name]} is outside the plausible range "
+                    f"[{lo:g}, {hi:g}]; check the unit and the exponent"
+                )
         for name in ("delta_h", "hysteresis"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name}: must be >= 0 deg, got {getattr(self, name)}")

@@ -39,6 +39,9 @@ class GainParameter:
     moves_switch : bool
         Changing it moves the switch time of the switching policy, so a gradient through it
         needs the smoothed switch.
+    plausible : tuple of float
+        The range a value may take, in ``unit`` (numeric parameters): wide enough for any
+        drive, narrow enough to catch a unit or exponent slip such as 1e300.
     """
 
     name: str
@@ -49,6 +52,7 @@ class GainParameter:
     tunable: bool = True
     enters: str = "loop"
     moves_switch: bool = False
+    plausible: tuple[float, float] = (-1e15, 1e15)
 
     def __post_init__(self) -> None:
         if self.enters not in ENTERS:
@@ -62,6 +66,7 @@ GAIN_PARAMETERS = (
         "gain of the existing proportional controller (seed §4.1)",
         positive=True,
         tunable=False,
+        plausible=(1e-6, 1e6),
     ),
     GainParameter("L1", "N m/rad", "TD-DOB gain on the angle, L = [L1, L2] (seed Eq. 19-20)"),
     GainParameter(
@@ -69,9 +74,14 @@ GAIN_PARAMETERS = (
         "N m s/rad",
         "TD-DOB gain on the rate; L2/J_A is the estimation bandwidth in rad/s (seed Eq. 19-20)",
         positive=True,
+        plausible=(1e-6, 1e15),
     ),
     GainParameter(
-        "lam", "s", "time constant of the DOB output filter (seed Eq. 23-24)", positive=True
+        "lam",
+        "s",
+        "time constant of the DOB output filter (seed Eq. 23-24)",
+        positive=True,
+        plausible=(1e-9, 1e3),
     ),
     GainParameter(
         "Q",
@@ -79,6 +89,7 @@ GAIN_PARAMETERS = (
         "LQR-DOB weight on the torque tracking error (seed Eq. 27)",
         positive=True,
         enters="riccati",
+        plausible=(1e-12, 1e15),
     ),
     GainParameter(
         "R",
@@ -86,16 +97,34 @@ GAIN_PARAMETERS = (
         "LQR-DOB weight on the feedforward command (seed Eq. 27)",
         positive=True,
         enters="riccati",
+        plausible=(1e-12, 1e15),
     ),
-    GainParameter("k_b", "1", "switching-policy weight of the feedback signal (seed Eq. 34)"),
-    GainParameter("k_f", "1", "switching-policy weight of the feedforward signal (seed Eq. 34)"),
-    GainParameter("delta_h", "deg", "switching threshold on |e| (seed Eq. 34)", moves_switch=True),
+    GainParameter(
+        "k_b",
+        "1",
+        "switching-policy weight of the feedback signal (seed Eq. 34)",
+        plausible=(-1e3, 1e3),
+    ),
+    GainParameter(
+        "k_f",
+        "1",
+        "switching-policy weight of the feedforward signal (seed Eq. 34)",
+        plausible=(-1e3, 1e3),
+    ),
+    GainParameter(
+        "delta_h",
+        "deg",
+        "switching threshold on |e| (seed Eq. 34)",
+        moves_switch=True,
+        plausible=(0.0, 360.0),
+    ),
     GainParameter(
         "hysteresis",
         "deg",
         "extra band that keeps fine tracking on once it starts",
         tunable=False,
         moves_switch=True,
+        plausible=(0.0, 360.0),
     ),
     GainParameter(
         "bumpless",
@@ -127,6 +156,9 @@ TUNABLE = tuple(p.name for p in GAIN_PARAMETERS if p.tunable)
 
 POSITIVE = tuple(p.name for p in GAIN_PARAMETERS if p.positive)
 """Names that must be > 0."""
+
+PLAUSIBLE = {p.name: p.plausible for p in GAIN_PARAMETERS if p.numeric}
+"""Plausible range of every numeric parameter, in its unit."""
 
 NUMERIC = tuple(p.name for p in GAIN_PARAMETERS if p.numeric)
 """Real-valued names: the axes a parameter sweep may vary."""

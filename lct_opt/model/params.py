@@ -24,6 +24,33 @@ It is package data: nothing writes it at run time (``lct-opt calibrate`` writes 
 CALIBRATION_ENV = "LCT_OPT_CALIBRATION"
 """Environment variable naming a calibration file to apply instead of the shipped one."""
 
+PLAUSIBLE: dict[str, tuple[float, float]] = {
+    "J_A": (1.0, 1e10),  # kg m^2: a 1 m dish to beyond the largest steerable antennas
+    "D1": (0.0, 1e12),  # N m s/rad
+    "K_RDC": (1e3, 1e13),  # N m/rad
+    "f2": (0.1, 1000.0),  # Hz: structural modes of a dish
+    "zeta2": (1e-5, 1.0),  # 1: lightly damped up to critically damped
+    "N": (1.0, 1e6),  # motor rad per antenna rad
+    "J_m": (1e-6, 1e3),  # kg m^2
+    "D_m": (0.0, 1e3),  # N m s/rad
+    "K_DCM": (1e-4, 1e4),  # N m/A
+    "K_b": (1e-4, 1e4),  # V s/rad
+    "R_a": (1e-4, 1e4),  # ohm
+    "L_a": (1e-7, 10.0),  # H
+    "K_amp": (1e-3, 1e4),  # V/V
+    "U_COM": (1e-2, 1e4),  # V
+    "K_p": (1e-6, 1e6),  # V/deg
+    "kappa": (1e-4, 0.1),  # 1: surface drag coefficient
+    "L_u": (1.0, 1e5),  # m
+    "rho": (0.1, 2.0),  # kg/m^3: air from 15 km altitude to a cold sea level
+    "area": (1e-2, 1e5),  # m^2
+    "arm": (1e-2, 1e3),  # m
+    "C_M": (1e-4, 10.0),  # 1
+}
+"""Physical plausibility range of every model-file parameter, in its unit: wide enough for any
+telescope azimuth drive, narrow enough to catch a unit or exponent slip (``J_A = 1e-300``). An
+entry of a model file may state its own range with ``plausible = [lo, hi]``."""
+
 
 @dataclass(frozen=True)
 class PlantParams:
@@ -202,11 +229,43 @@ def _values_hash(plant: PlantParams, K_p: float, wind: WindParams) -> str:
     return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
 
 
+def _plausible_range(entry: Fields, name: str) -> tuple[float, float]:
+    """The entry's own ``plausible = [lo, hi]``, else :data:`PLAUSIBLE`."""
+    entry._used.add("plausible")
+    if "plausible" not in entry.data:
+        return PLAUSIBLE.get(name, (-math.inf, math.inf))
+    rng = entry.data["plausible"]
+    ok = (
+        isinstance(rng, list)
+        and len(rng) == 2
+        and all(isinstance(x, int | float) and not isinstance(x, bool) for x in rng)
+        and all(math.isfinite(x) for x in rng)
+        and rng[0] <= rng[1]
+    )
+    if not ok:
+        raise entry.error("plausible", f"expected [lower, upper], got {rng!r}", "write [lo, hi]")
+    return float(rng[0]), float(rng[1])
+
+
+def _read_value(entry: Fields, name: str) -> float:
+    """An entry's ``value``: a finite number (> 0 but for D_m) inside its plausible range."""
+    v = entry.number("value", positive=name not in ("D_m",), nonneg=True)
+    lo, hi = _plausible_range(entry, name)
+    if not lo <= v <= hi:
+        raise entry.error(
+            "value",
+            f"{v:g} is outside the plausible range [{lo:g}, {hi:g}] of {name}",
+            "check the unit and the exponent, or state the entry's own "
+            "plausible = [lo, hi] if the value is right",
+        )
+    return v
+
+
 def _read_group(tab: Fields, names: list[str], sources: dict[str, str]) -> dict[str, float]:
     out: dict[str, float] = {}
     for name in names:
         entry = tab.table(name)
-        out[name] = entry.number("value", positive=name not in ("D_m",), nonneg=True)
+        out[name] = _read_value(entry, name)
         entry.string("unit", default="")
         src = entry.string("source")
         if not src.strip():

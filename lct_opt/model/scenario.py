@@ -4,13 +4,31 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from lct_opt.io import resources
+from lct_opt.io.safetext import check_name
 from lct_opt.io.toml import Fields, load_toml
 
 GUST_SCALINGS = ("realization", "expected")
+
+MAX_WIND_SPEED = 100.0
+"""Largest accepted mean speed and gust amplitude, m/s: beyond any wind a telescope is
+operated in (and near the strongest gusts ever measured); a larger value is a unit slip."""
+
+DT_RANGE = (1e-6, 0.1)
+"""Accepted simulation steps, s."""
+
+MAX_HORIZON = 86400.0
+"""Longest accepted horizon, s (a day); the memory limit may refuse a shorter one."""
+
+MAX_STEP_DEG = 360.0
+"""Largest accepted |azimuth step|, deg."""
+
+MAX_SEED = 2**63 - 1
+"""Largest accepted base seed."""
 
 
 @dataclass(frozen=True)
@@ -51,8 +69,15 @@ class Scenario:
     gust_scaling: str = "realization"
 
     def __post_init__(self) -> None:
-        if self.mean_speed < 0 or self.gust_amplitude < 0:
-            raise ValueError("mean_speed and gust_amplitude must be >= 0 (m/s)")
+        values = (self.mean_speed, self.gust_amplitude, self.horizon, self.step_deg, self.dt)
+        if not all(math.isfinite(v) for v in (*values, *self.window)):
+            raise ValueError("every number of a scenario must be finite")
+        if not (
+            0 <= self.mean_speed <= MAX_WIND_SPEED and 0 <= self.gust_amplitude <= MAX_WIND_SPEED
+        ):
+            raise ValueError(
+                f"mean_speed and gust_amplitude must be in [0, {MAX_WIND_SPEED:g}] m/s"
+            )
         if self.dt <= 0 or self.horizon <= self.dt:
             raise ValueError("need 0 < dt < horizon (s)")
         t0, t1 = self.window
@@ -100,19 +125,21 @@ def load_scenario(ref: str | Path) -> Scenario:
     """
     p = resources.resolve(ref, "scenario", "scenario")
     root = Fields(load_toml(p), p)
-    name = root.string("name", default=p.stem)
+    name = check_name(root.string("name", default=p.stem), p, "name")
     wind = root.table("wind")
-    vbar = wind.number("mean_speed", nonneg=True, unit="m/s")
-    amp = wind.number("gust_amplitude", nonneg=True, unit="m/s")
+    vbar = _within(wind, "mean_speed", 0.0, MAX_WIND_SPEED, "m/s")
+    amp = _within(wind, "gust_amplitude", 0.0, MAX_WIND_SPEED, "m/s")
     seed = wind.integer("seed")
+    if seed > MAX_SEED:
+        raise wind.error("seed", f"{seed} is above {MAX_SEED}", "give a smaller seed")
     scaling = wind.string("gust_scaling", default="realization", choices=GUST_SCALINGS)
     wind.reject_unknown()
     sim = root.table("simulation")
-    dt = sim.number("dt", default=1e-3, positive=True, unit="s")
-    horizon = sim.number("horizon", default=20.0, positive=True, unit="s")
+    dt = _within(sim, "dt", *DT_RANGE, "s", default=1e-3)
+    horizon = _within(sim, "horizon", 0.0, MAX_HORIZON, "s", default=20.0)
     if horizon <= dt:
         raise sim.error("horizon", f"{horizon} s is not longer than dt = {dt} s", "lengthen it")
-    step = sim.number("step_deg", default=10.0, unit="deg")
+    step = _within(sim, "step_deg", -MAX_STEP_DEG, MAX_STEP_DEG, "deg", default=10.0)
     sim.reject_unknown()
     score = root.table("score")
     t0 = score.number("window_start", default=10.0, nonneg=True, unit="s")
@@ -132,6 +159,20 @@ def load_scenario(ref: str | Path) -> Scenario:
     score.reject_unknown()
     root.reject_unknown()
     return Scenario(name, vbar, amp, seed, horizon, step, (t0, t1), dt, scaling)
+
+
+def _within(
+    tab: Fields, key: str, lo: float, hi: float, unit: str, default: float | None = None
+) -> float:
+    """A number of ``tab`` inside [lo, hi] (its unit ``unit``), else a ConfigError."""
+    v = tab.number(key, default, unit=unit)
+    if not lo <= v <= hi:
+        raise tab.error(
+            key,
+            f"{v:g} {unit} is outside [{lo:g}, {hi:g}] {unit}",
+            f"give a value in that range ({unit})",
+        )
+    return v
 
 
 def list_scenarios() -> list[str]:

@@ -27,6 +27,7 @@ from lct_opt.controllers.parameters import UNITS
 from lct_opt.io.atomic import atomic_write_json, finite_or_none
 from lct_opt.io.errors import ConfigError
 from lct_opt.io.resources import display_path
+from lct_opt.io.safetext import is_safe_name
 from lct_opt.loop.structure import Sampling
 from lct_opt.model.params import ModelData
 
@@ -529,8 +530,27 @@ def _check_lqr(gs: GainSetFile, model: ModelData, p: Path) -> None:
         )
 
 
+TOP_LEVEL = (
+    "baseline",
+    "controller",
+    "feedback",
+    "lqr_dob",
+    "objective",
+    "params",
+    "provenance",
+    "sampling",
+    "scenarios",
+    "schema",
+    "schema_version",
+)
+"""The top-level fields of a gain-set document; any other is refused."""
+
+
 def gainset_from_dict(doc: Mapping[str, Any], p: Path) -> GainSetFile:
     """The typed gain set of a parsed document (checked field by field)."""
+    unknown = sorted(str(k) for k in doc if k not in TOP_LEVEL)
+    if unknown:
+        raise ConfigError(p, unknown[0], "unknown field", "remove it; gain sets are not edited")
     controller = doc.get("controller")
     if controller not in CONTROLLER_NAMES:
         raise ConfigError(
@@ -540,8 +560,15 @@ def gainset_from_dict(doc: Mapping[str, Any], p: Path) -> GainSetFile:
             f"use one of {', '.join(CONTROLLER_NAMES)}",
         )
     scen = doc.get("scenarios")
-    if not isinstance(scen, list) or not scen or not all(isinstance(s, str) for s in scen):
+    if not isinstance(scen, list) or not scen or not all(is_safe_name(s) for s in scen):
         raise ConfigError(p, "scenarios", "expected a non-empty list of scenario names", _FIX)
+    if str(controller).startswith("hinf") and doc.get("feedback") is None:
+        raise ConfigError(
+            p,
+            "feedback",
+            f"a {controller} gain set needs the H-inf controller it was tuned with, got null",
+            _FIX,
+        )
     obj = doc.get("objective")
     base = doc.get("baseline")
     if not isinstance(obj, Mapping):

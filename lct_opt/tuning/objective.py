@@ -22,7 +22,7 @@ from lct_opt.loop.simulator import SimOptions, Simulator
 from lct_opt.loop.structure import CI
 from lct_opt.model.params import ModelData
 from lct_opt.model.scenario import Scenario
-from lct_opt.tuning.spec import MODEL_OBJECTIVES, Penalties, TuningSpec
+from lct_opt.tuning.spec import MODEL_OBJECTIVES, Penalties, TuningSpec, check_sampling
 
 if TYPE_CHECKING:
     from lct_opt.analysis.robust_spec import RobustSpec
@@ -55,6 +55,23 @@ class Evaluation:
     diverged: bool
 
 
+def check_start_in_bounds(spec: TuningSpec, base: GainSet) -> None:
+    """Refuse a spec whose bounds exclude the base gain set's value of a tuned parameter (the
+    optimiser starts there and the baseline scores are made there)."""
+    from lct_opt.io.errors import ConfigError
+
+    for p in spec.params:
+        v = getattr(base, p.name)
+        if not (isinstance(v, int | float) and p.lower <= v <= p.upper):
+            raise ConfigError(
+                spec.path,
+                f"params.{p.name}",
+                f"the bounds [{p.lower:g}, {p.upper:g}] exclude the starting value {v!r} of "
+                "the base gain set",
+                "widen the bounds to include it, or start from another gain set (--gains)",
+            )
+
+
 class TuningObjective:
     """RMS objective over scenarios x training seeds for one tuning spec.
 
@@ -85,6 +102,8 @@ class TuningObjective:
         self.model = model
         self.base = base
         self.seeds = tuple(spec.train_seeds if seeds is None else seeds)
+        check_sampling(spec.sampling, scenarios[0].dt, spec.path)
+        check_start_in_bounds(spec, base)
         sampling = spec.sampling.sampling(scenarios[0].dt)
         self.setup: ControllerSetup = setup_controller(
             spec.controller, base, hinf, sampling, model=model

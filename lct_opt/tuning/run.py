@@ -20,6 +20,7 @@ from lct_opt.controllers.gains import GainSet
 from lct_opt.io.progress import progress_bar
 from lct_opt.io.resources import display_path
 from lct_opt.io.runfile import write_run_file
+from lct_opt.io.safetext import check_name, confined
 from lct_opt.model.paper import REQUIREMENT_ARCSEC
 from lct_opt.model.params import ModelData
 from lct_opt.model.scenario import Scenario
@@ -208,7 +209,9 @@ def run_job(
     resume: bool = False,
     show_progress: bool = True,
 ) -> tuple[TuneResult, GainSetFile, Path]:
-    """Tune one job and write ``out/<name>.json``."""
+    """Tune one job and write ``out/<name>.json`` (a safe name, confined to ``out``)."""
+    name = check_name(job.name, None, "job name")
+    target = confined(out, f"{name}.json")
     if job.robust:
         spec = dataclasses.replace(spec, objective="worst")
     total = spec.optimizer.global_evals + spec.optimizer.ipopt_iter
@@ -220,11 +223,11 @@ def run_job(
             model,
             base,
             hinf,
-            out / ".checkpoints" / f"{job.name}.ckpt",
+            confined(out, ".checkpoints", f"{name}.ckpt"),
             resume,
             _progress(bar, total, spec.optimizer.global_evals, t0),
         )
-    return res, gs, gs.write(out / f"{job.name}.json")
+    return res, gs, gs.write(target)
 
 
 def run_tune_jobs(

@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from lct_opt.controllers.catalog import CONTROLLER_NAMES
-from lct_opt.controllers.parameters import POSITIVE, TUNABLE, UNITS
+from lct_opt.controllers.parameters import PLAUSIBLE, POSITIVE, TUNABLE, UNITS
 from lct_opt.io import resources
 from lct_opt.io.toml import Fields, file_sha256, load_toml
 
@@ -21,6 +21,10 @@ sampled plants (lct_opt.analysis.robust, with the exact stationary RMS per plant
 MODEL_OBJECTIVES = ("stationary", "robust-mean", "robust-p90")
 """Objectives computed without simulation: the global stage only (no IPOPT polish)."""
 OPTIMIZERS = ("two-stage", "ipopt", "cma", "de")
+MAX_SEEDS = 10_000
+"""Most seeds a seed list may hold (the memory limit may refuse fewer)."""
+MAX_EVALS = 1_000_000
+"""Largest evaluation or iteration budget of the optimiser."""
 
 
 @dataclass(frozen=True)
@@ -94,7 +98,9 @@ class OptimizerSpec:
         with delta_h polished too. Blending the H-inf and P commands across the sigmoid can
         destabilise the loop for high-gain sets, so "exact" is the default.
     seed : int
-        Seed of the global optimiser.
+        Seed of the global optimiser, >= 1 (CMA-ES reads 0 as "seed from the clock", so 0 is
+        refused: every run of a spec gives the same gain set, and the provenance records
+        this seed).
     """
 
     method: str = "two-stage"
@@ -213,13 +219,18 @@ def _seeds(tab: Fields, key: str, default: tuple[int, ...]) -> tuple[int, ...]:
     if (
         not isinstance(val, list)
         or not val
-        or not all(isinstance(s, int) and not isinstance(s, bool) for s in val)
+        or not all(isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in val)
     ):
         raise tab.error(
             key,
-            f"expected a non-empty list of integers, got {val!r}",
+            f"expected a non-empty list of integers >= 0, got {val!r}",
             f"write e.g. {key} = [0, 1, 2, 3]",
         )
+    if len(set(val)) != len(val):
+        dup = sorted({s for s in val if val.count(s) > 1})
+        raise tab.error(key, f"repeats seeds {dup}", "list each seed once")
+    if len(val) > MAX_SEEDS:
+        raise tab.error(key, f"has {len(val)} seeds, more than {MAX_SEEDS}", "use fewer seeds")
     return tuple(val)
 
 
@@ -233,24 +244,44 @@ def read_sampling(root: Fields, dt: float | None = None) -> SamplingSpec:
     dt : float, optional
         Plant step, s; when given, the rate must be a whole number of steps.
     """
+    from lct_opt.io.limits import max_delay
+
     stab = root.table("sampling", required=False)
     rate = stab.number("rate_hz", positive=True, unit="Hz") if "rate_hz" in stab.data else None
+    delay = stab.integer("delay", 0)
+    if delay > max_delay():
+        raise stab.error(
+            "delay",
+            f"{delay} controller periods is above the delay limit of {max_delay()}",
+            f"give a delay <= {max_delay()} (or raise $LCT_OPT_MAX_DELAY)",
+        )
+    bits = {k: stab.integer(k, 0) for k in ("bits_A", "bits_m")}
+    for k, b in bits.items():
+        if b > 64:
+            raise stab.error(k, f"{b} bits is above 64", "give 0 (ideal) to 64 bits")
     smp = SamplingSpec(
-        rate,
-        stab.integer("delay", 0),
-        stab.integer("bits_A", 0),
-        stab.integer("bits_m", 0),
-        stab.boolean("diff_velocity", False),
+        rate, delay, bits["bits_A"], bits["bits_m"], stab.boolean("diff_velocity", False)
     )
     stab.reject_unknown()
     if dt is not None:
-        try:
-            smp.sampling(dt)
-        except ValueError as exc:
-            raise stab.error(
-                "rate_hz", str(exc), "choose a rate that divides the plant rate"
-            ) from exc
+        check_sampling(smp, dt, root.path)
     return smp
+
+
+def check_sampling(smp: SamplingSpec, dt: float, path: Path | None) -> None:
+    """Refuse a ``[sampling]`` table whose rate is not a whole number of plant steps ``dt``
+    (s), naming the file and the field."""
+    from lct_opt.io.errors import ConfigError
+
+    try:
+        smp.sampling(dt)
+    except ValueError as exc:
+        raise ConfigError(
+            path,
+            "sampling.rate_hz",
+            f"{exc} (plant step {dt:g} s)",
+            f"choose a rate that divides the plant rate {1 / dt:g} Hz",
+        ) from exc
 
 
 def load_tuning_spec(path: str | Path | None = None) -> TuningSpec:
@@ -346,6 +377,15 @@ def _read_param(t: Fields, name: str) -> ParamSpec:
         raise t.error("lower", f"{lo} deg is negative", "give a lower bound >= 0 deg")
     if scale == "log" and lo <= 0:
         raise t.error("scale", "log scale needs lower > 0", 'use scale = "linear"')
+    plo, phi = PLAUSIBLE[name]
+    for key, v in (("lower", lo), ("upper", hi)):
+        if not plo <= v <= phi:
+            raise t.error(
+                key,
+                f"{v:g} {UNITS[name]} is outside the plausible range [{plo:g}, {phi:g}] of "
+                f"{name}, where the optimiser could not move",
+                "give bounds inside that range",
+            )
     t.reject_unknown()
     return ParamSpec(name, lo, hi, scale)
 
@@ -353,11 +393,24 @@ def _read_param(t: Fields, name: str) -> ParamSpec:
 def _read_optimizer(root: Fields) -> OptimizerSpec:
     """The optional ``[optimizer]`` table (defaults of :class:`OptimizerSpec`)."""
     otab = root.table("optimizer", required=False)
+    for key in ("global_evals", "ipopt_iter", "ipopt_evals", "popsize"):
+        if otab.integer(key, 0) > MAX_EVALS:
+            raise otab.error(key, f"above {MAX_EVALS}", f"give at most {MAX_EVALS}")
+    if otab.integer("popsize", 0) == 1:
+        raise otab.error(
+            "popsize", "a population of 1 cannot rank candidates", "give 0 (default) or >= 2"
+        )
+    if otab.integer("seed", 1) == 0:
+        raise otab.error(
+            "seed",
+            "0 makes CMA-ES seed itself from the clock, so runs would differ",
+            "give a seed >= 1",
+        )
     opt = OptimizerSpec(
         method=otab.string("method", "two-stage", OPTIMIZERS),
         global_evals=otab.integer("global_evals", 240),
         popsize=otab.integer("popsize", 0),
-        sigma0=otab.number("sigma0", 0.25, positive=True),
+        sigma0=_sigma0(otab),
         ipopt_iter=otab.integer("ipopt_iter", 30),
         ipopt_evals=otab.integer("ipopt_evals", 60),
         smooth_eps=otab.number("smooth_eps", 0.02, positive=True, unit="deg"),
@@ -367,6 +420,14 @@ def _read_optimizer(root: Fields) -> OptimizerSpec:
     )
     otab.reject_unknown()
     return opt
+
+
+def _sigma0(otab: Fields) -> float:
+    """CMA-ES's initial step in the unit box: in (0, 1]."""
+    v = otab.number("sigma0", 0.25, positive=True)
+    if v > 1.0:
+        raise otab.error("sigma0", f"{v:g} is wider than the unit box", "give 0 < sigma0 <= 1")
+    return v
 
 
 def _read_penalties(root: Fields) -> Penalties:
