@@ -20,8 +20,10 @@ def wind_torque_batch(
     scenario: Scenario, model: ModelData, seeds: list[int], wind_file: str | Path | None = None
 ) -> np.ndarray:
     """Wind torque for each run, (n_runs, N) N m: seeded realisations or a replayed record."""
+    from lct_opt.io.limits import check_run_batch
     from lct_opt.model import wind
 
+    check_run_batch(len(seeds), scenario.n_steps, f"scenario {scenario.name}")
     if wind_file is not None:
         rec = wind.load_wind_record(wind_file)
         t = np.arange(scenario.n_steps) * scenario.dt

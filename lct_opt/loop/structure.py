@@ -94,6 +94,9 @@ class Sampling:
     def __post_init__(self) -> None:
         if self.every < 1 or self.delay < 0 or self.bits_A < 0 or self.bits_m < 0:
             raise ValueError("need every >= 1, delay >= 0 and encoder bits >= 0")
+        from lct_opt.io.limits import check_delay
+
+        check_delay(self.delay, "sampling.delay")
 
     @property
     def ideal(self) -> bool:

@@ -136,7 +136,7 @@ def load_scenario(ref: str | Path) -> Scenario:
     wind.reject_unknown()
     sim = root.table("simulation")
     dt = _within(sim, "dt", *DT_RANGE, "s", default=1e-3)
-    horizon = _within(sim, "horizon", 0.0, MAX_HORIZON, "s", default=20.0)
+    horizon = _within(sim, "horizon", 1e-6, MAX_HORIZON, "s", default=20.0)
     if horizon <= dt:
         raise sim.error("horizon", f"{horizon} s is not longer than dt = {dt} s", "lengthen it")
     step = _within(sim, "step_deg", -MAX_STEP_DEG, MAX_STEP_DEG, "deg", default=10.0)
@@ -165,12 +165,14 @@ def _within(
     tab: Fields, key: str, lo: float, hi: float, unit: str, default: float | None = None
 ) -> float:
     """A number of ``tab`` inside [lo, hi] (its unit ``unit``), else a ConfigError."""
-    v = tab.number(key, default, unit=unit)
-    if not lo <= v <= hi:
+    v = tab.number(key, default, unit=unit, positive=lo > 0)
+    if v < lo:
+        raise tab.error(key, f"must be >= {lo:g} {unit}, got {v:g}", f"give a value >= {lo:g}")
+    if v > hi:
         raise tab.error(
             key,
-            f"{v:g} {unit} is outside [{lo:g}, {hi:g}] {unit}",
-            f"give a value in that range ({unit})",
+            f"must be <= {hi:g} {unit}, got {v:g} (a unit or exponent slip?)",
+            f"give a value in [{lo:g}, {hi:g}] {unit}",
         )
     return v
 

@@ -21,7 +21,10 @@ EXECUTORS = ("serial", "local", "dask")
 DEFAULT_CONNECT_TIMEOUT_S = 10.0
 """How long a connection to ``--cluster`` may take before it is refused, s."""
 
-NO_HTTP_ROUTES = {"distributed.scheduler.http.routes": [], "distributed.worker.http.routes": []}
+NO_HTTP_ROUTES: dict[str, list[str]] = {
+    "distributed.scheduler.http.routes": [],
+    "distributed.worker.http.routes": [],
+}
 """Dask configuration of a LocalCluster: its scheduler and workers serve no HTTP route (no
 dashboard, no /health, no /metrics, no /info); Dask still opens its HTTP port, on loopback
 and on a random port, where everything answers 404."""

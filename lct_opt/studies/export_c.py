@@ -27,6 +27,7 @@ from lct_opt.loop.step import controller_step_expr
 from lct_opt.loop.structure import C_NAMES, Sampling
 from lct_opt.model.params import ModelData
 from lct_opt.model.scenario import Scenario
+from lct_opt.studies.interop_files import safe_label
 
 PREFIX = "lct_dobcpc"
 
@@ -356,7 +357,7 @@ def _template_fields(
         "PREFIX": PREFIX.upper(),
         "guard": f"{PREFIX.upper()}_H",
         "controller": setup.name,
-        "gains": gains_label or "(in memory)",
+        "gains": safe_label(gains_label) if gains_label else "(in memory)",
         "version": __version__,
         "rate_hz": rate_hz,
         "dt_c": dt_c,
