@@ -30,6 +30,11 @@ TORQUE_COLUMNS = ("t_d", "td", "torque", "wind_torque")
 GAP_FACTOR = 10.0
 """Default gap threshold: a time step above this many median steps is a gap."""
 
+MAX_RECORD_STEP = 1.0
+"""Coarsest accepted median sample step over the simulated span, s: a record sampled more
+coarsely than a 1 Hz anemometer cannot carry the gusts the loop is scored on (and a median
+step of many seconds is most often a time column in milliseconds)."""
+
 
 @dataclass(frozen=True, eq=False)
 class WindRecord:
@@ -372,7 +377,27 @@ def resample_record(record: WindRecord, t_grid: np.ndarray) -> np.ndarray:
             f"supply a record covering at least {g0:g}..{g1:g} s (a record is never padded), "
             "or shorten the simulation horizon",
         )
+    _check_resolution(record, g0, g1)
     return np.interp(np.clip(tg, r0, r1), record.t, record.values)
+
+
+def _check_resolution(record: WindRecord, g0: float, g1: float) -> None:
+    """Refuse a record whose samples over the grid span [g0, g1] (s) are coarser than
+    :data:`MAX_RECORD_STEP`, naming the file, the time column and the likely fix."""
+    inside = (record.t >= g0) & (record.t <= g1)
+    lo = max(int(np.argmax(inside)) - 1, 0) if inside.any() else 0
+    hi = min(int(len(inside) - np.argmax(inside[::-1])), len(inside) - 1) if inside.any() else 1
+    span = record.t[lo : hi + 1]
+    step = float(np.median(np.diff(span))) if span.size >= 2 else float(record.t[1] - record.t[0])
+    if step > MAX_RECORD_STEP:
+        raise ConfigError(
+            record.path,
+            record.time_column,
+            f"the samples are {step:g} s apart over the simulated {g1 - g0:g} s, coarser than "
+            f"{MAX_RECORD_STEP:g} s ({span.size} sample(s) cover the run)",
+            "give the time column in seconds (divide milliseconds by 1000), or supply a "
+            "record sampled at 1 Hz or faster",
+        )
 
 
 def record_torque(record: WindRecord, t_grid: np.ndarray, k_T: float) -> np.ndarray:
