@@ -20,6 +20,7 @@ from lct_opt.cli.common import (
     executor_options,
     load_model_arg,
     nonneg_int,
+    positive_float,
     positive_int,
     seed_list,
 )
@@ -260,7 +261,7 @@ def register(subparsers) -> None:
         default=None,
         help="controller (repeatable; default: all four, or the JSON gain set's)",
     )
-    p.add_argument("--dt", type=float, default=1e-3, help="loop step, s")
+    p.add_argument("--dt", type=positive_float, default=1e-3, help="loop step, s")
     p.add_argument("--out", default=None, help="write the Bode figure and margins table here")
     p.set_defaults(func=cmd_analyze_freq)
 

@@ -101,7 +101,7 @@ def add_sampling(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("sampled-data controller (default: ideal, at the plant step)")
     g.add_argument(
         "--rate",
-        type=float,
+        type=positive_float,
         default=None,
         metavar="HZ",
         help="controller rate, Hz (must divide the plant rate)",

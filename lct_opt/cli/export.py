@@ -5,7 +5,16 @@ from __future__ import annotations
 import argparse
 import sys
 
-from lct_opt.cli.common import EXIT_OK, EXIT_REFUSED, add_model_options, emit, load_model_arg
+from lct_opt.cli.common import (
+    EXIT_OK,
+    EXIT_REFUSED,
+    add_model_options,
+    delay_periods,
+    emit,
+    load_model_arg,
+    nonneg_int,
+    positive_float,
+)
 from lct_opt.controllers.catalog import CONTROLLER_NAMES
 
 
@@ -96,17 +105,21 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--rate",
-        type=float,
+        type=positive_float,
         required=True,
         metavar="HZ",
         help="controller rate, Hz (must divide the plant rate)",
     )
-    p.add_argument("--delay", type=int, default=0, help=argparse.SUPPRESS)
+    p.add_argument("--delay", type=delay_periods, default=0, help=argparse.SUPPRESS)
     p.add_argument(
-        "--bits-A", type=int, default=0, metavar="B", help="antenna encoder bits (replay only)"
+        "--bits-A",
+        type=nonneg_int,
+        default=0,
+        metavar="B",
+        help="antenna encoder bits (replay only)",
     )
     p.add_argument(
-        "--bits-m", type=int, default=0, metavar="B", help="motor encoder bits (replay only)"
+        "--bits-m", type=nonneg_int, default=0, metavar="B", help="motor encoder bits (replay only)"
     )
     p.add_argument(
         "--diff-velocity",

@@ -5,7 +5,14 @@ from __future__ import annotations
 import argparse
 import sys
 
-from lct_opt.cli.common import EXIT_OK, EXIT_REFUSED, add_model_options, default_out, emit
+from lct_opt.cli.common import (
+    EXIT_OK,
+    EXIT_REFUSED,
+    add_model_options,
+    default_out,
+    emit,
+    positive_float,
+)
 from lct_opt.cli.export_mat import add_controller_options, controller_from
 
 
@@ -60,7 +67,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_controller_options(p)
     p.add_argument(
         "--rate",
-        type=float,
+        type=positive_float,
         required=True,
         metavar="HZ",
         help="controller rate, Hz (must divide the plant rate); communication steps must be "

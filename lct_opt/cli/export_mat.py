@@ -12,6 +12,7 @@ from lct_opt.cli.common import (
     default_out,
     emit,
     load_model_arg,
+    positive_float,
 )
 from lct_opt.controllers.catalog import CONTROLLER_NAMES
 
@@ -110,7 +111,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_controller_options(p)
     p.add_argument(
         "--rate",
-        type=float,
+        type=positive_float,
         default=None,
         metavar="HZ",
         help="controller rate, Hz (must divide the plant rate; default: the set's, else the "

@@ -13,7 +13,12 @@ import json
 import sys
 from pathlib import Path
 
-from lct_opt.cli.common import add_cluster_options, default_out, executor_options
+from lct_opt.cli.common import (
+    add_cluster_options,
+    default_out,
+    executor_options,
+    nonneg_int,
+)
 from lct_opt.parallel.executors import EXECUTORS
 
 DEFAULT_OUT_ROOT = default_out("sweeps")
@@ -136,10 +141,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         action="store_true",
         help="wait for another run writing into the same --out instead of refusing",
     )
-    p.add_argument("--workers", type=int, default=0, help="worker processes (0: one per core)")
+    p.add_argument(
+        "--workers", type=nonneg_int, default=0, help="worker processes (0: one per core)"
+    )
     p.add_argument(
         "--batch-runs",
-        type=int,
+        type=nonneg_int,
         default=0,
         help="closed-loop runs per task (default lct_opt.studies.sweep.batch.BATCH_RUNS)",
     )

@@ -13,6 +13,7 @@ from lct_opt.cli.common import (
     emit,
     load_model_arg,
     nonneg_int,
+    positive_float,
 )
 
 
@@ -133,12 +134,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--backoff",
-        type=float,
+        type=positive_float,
         default=None,
         help="gamma back-off factor of the Riccati route (default 1.02)",
     )
     p.add_argument(
-        "--time-limit", type=float, default=None, metavar="S", help="solver time limit, s"
+        "--time-limit", type=positive_float, default=None, metavar="S", help="solver time limit, s"
     )
     p.add_argument("--plot-weights", default=None, metavar="F.png", help="Bode plot of W1 and W3")
     p.set_defaults(func=cmd_synth)

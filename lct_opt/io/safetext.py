@@ -68,11 +68,11 @@ def one_line(text: object, limit: int = 200) -> str:
 
 
 def c_comment(text: object, limit: int = 200) -> str:
-    """``text`` safe inside a C block comment: one line, no ``*/``, no trigraphs, no line
-    continuation, printable ASCII only."""
+    """``text`` safe inside a C block comment: one line, no ``*/``, no trigraph (every ``?``
+    becomes ``_``), no line continuation, printable ASCII only."""
     s = one_line(text, limit)
-    s = "".join(ch if 32 <= ord(ch) < 127 else "?" for ch in s)
-    return s.replace("*/", "*_/").replace("/*", "/_*").replace("??", "?_?").replace("\\", "/")
+    s = "".join(ch if 32 <= ord(ch) < 127 else "_" for ch in s).replace("?", "_")
+    return s.replace("*/", "*_/").replace("/*", "/_*").replace("\\", "/")
 
 
 def c_identifier(text: str) -> str:

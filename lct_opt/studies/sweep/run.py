@@ -89,6 +89,31 @@ def _read_cache(path: Path, key: str) -> dict | None:
     return doc["result"]
 
 
+RESULT_BYTES_PER_RUN = 2048
+"""Memory of one run's scores in the gathered results, bytes (an upper estimate: a cell's
+JSON record divided by its runs)."""
+
+
+def check_sweep_memory(spec: SweepSpec, batch_runs: int, workers: int) -> None:
+    """Refuse a sweep whose tasks in flight (``workers`` tasks of ``batch_runs`` runs) and
+    gathered results would need more memory than the limit.
+
+    Raises
+    ------
+    lct_opt.io.errors.ResourceLimitError
+    """
+    from lct_opt.io.limits import check_memory, run_batch_bytes
+
+    n_steps = spec.base.n_steps
+    need = workers * run_batch_bytes(batch_runs, n_steps) + spec.n_runs * RESULT_BYTES_PER_RUN
+    check_memory(
+        need,
+        f"the sweep {spec.name} ({spec.n_runs} runs of {n_steps} steps, {workers} task(s) of "
+        f"{batch_runs} runs at a time)",
+        "use fewer workers, a smaller --batch-runs, fewer seeds or a coarser grid",
+    )
+
+
 def run_sweep(
     spec: SweepSpec,
     out: str | Path,
@@ -131,6 +156,7 @@ def run_sweep(
     results, todo = _scan_cache(planned, cache)
     kind = executor.kind if executor is not None else options.executor.kind
     workers = 1 if kind == "serial" else options.executor.n_workers
+    check_sweep_memory(spec, options.batch_runs, workers)
     batches = make_batches(todo, model, options.batch_runs, workers)
     tally = _Tally(
         n_total=len(planned),

@@ -34,6 +34,7 @@ Relative paths are relative to the folder of the spec file.
 
 from __future__ import annotations
 
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -43,6 +44,7 @@ from lct_opt.controllers.gains import GainSet
 from lct_opt.controllers.parameters import NUMERIC, UNITS
 from lct_opt.io import resources
 from lct_opt.io.errors import ConfigError
+from lct_opt.io.safetext import check_name
 from lct_opt.io.toml import Fields, file_sha256, load_toml
 from lct_opt.model.scenario import Scenario, load_scenario
 from lct_opt.studies.sweep.fields import (
@@ -66,6 +68,9 @@ PARAM_AXES = NUMERIC
 
 MAX_CELLS = 200_000
 """Refuse specs with more cells than this (a typo such as num = 10000 in both axes)."""
+LABEL_RE = re.compile(r"[A-Za-z0-9][A-Za-z0-9 ._+(),-]{0,63}")
+"""A controller entry's label: it is shown in the report's tables and figures, so it is one
+line of plain characters with no markup."""
 
 
 @dataclass(frozen=True)
@@ -294,6 +299,12 @@ def _entry(tab: Fields, base_dir: Path, hinf_default: Path | None) -> Controller
     """One controller entry (in [[controllers]] or [[param_sweeps]])."""
     name = tab.string("controller", choices=CONTROLLER_NAMES)
     label = tab.string("label", default="")
+    if label and not LABEL_RE.fullmatch(label):
+        raise tab.error(
+            "label",
+            f"{label!r} is not a plain label",
+            "use 1 to 64 letters, digits, spaces and . _ + - ( ) , on one line",
+        )
     gains = tab.string("gains", default="default")
     force = tab.boolean("force", False)
     read_source = _named_source if gains in GAIN_SOURCES else _file_source
@@ -426,7 +437,7 @@ def _base_scenario(head: Fields, base_dir: Path) -> Scenario:
 def _read_head(root: Fields, p: Path) -> _Head:
     """``[sweep]``: name, base scenario, seeds and the optional model and H-inf files."""
     head = root.table("sweep")
-    name = head.string("name", default=p.stem)
+    name = check_name(head.string("name", default=p.stem), p, "sweep.name")
     base = _base_scenario(head, p.parent)
     seeds = seed_list(head, "seeds", None)
     model_file = existing_file(head, "model", p.parent, (".toml",))
