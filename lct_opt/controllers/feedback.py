@@ -18,7 +18,7 @@ from typing import Any
 import control
 import numpy as np
 
-from lct_opt.io.atomic import atomic_write_text
+from lct_opt.io.atomic import atomic_write_text, nonfinite_path
 from lct_opt.io.errors import ConfigError
 from lct_opt.model.plant import zoh
 
@@ -190,6 +190,9 @@ class StateSpaceController:
             if not np.all(np.isfinite(M)):
                 raise ConfigError(path, key, "has NaN or infinite entries", "write finite numbers")
         meta = {k: v for k, v in data.items() if k not in ("A", "B", "C", "D")}
+        bad = nonfinite_path(meta)
+        if bad is not None:
+            raise ConfigError(path, bad, "is not a finite number", "write a finite number or null")
         src = "" if path is None else str(path)
         A, B, C, D = mats
         return cls(A, B, C, D, source=src, metadata=meta)

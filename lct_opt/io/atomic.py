@@ -56,6 +56,25 @@ def strict(obj: Any) -> Any:
     return obj
 
 
+def nonfinite_path(obj: Any, where: str = "") -> str | None:
+    """The dotted path of the first NaN or infinite number inside a parsed document (dicts,
+    lists, numbers), or None when every number is finite. Loaders use it to refuse free-form
+    tables (provenance, metadata) that smuggle a non-finite value in."""
+    if isinstance(obj, float):
+        return None if math.isfinite(obj) else (where or "<root>")
+    if isinstance(obj, dict):
+        for k, v in obj.items():
+            hit = nonfinite_path(v, f"{where}.{k}" if where else str(k))
+            if hit is not None:
+                return hit
+    elif isinstance(obj, list | tuple):
+        for i, v in enumerate(obj):
+            hit = nonfinite_path(v, f"{where}[{i}]")
+            if hit is not None:
+                return hit
+    return None
+
+
 def dumps(obj: Any, indent: int | None = 2) -> str:
     """Strict JSON text: sorted keys, NumPy scalars and arrays as numbers and lists, and
     non-finite floats as null (the owner of a document says why in a field of its own)."""

@@ -20,6 +20,14 @@ def load_toml(path: str | Path) -> dict[str, Any]:
             return tomllib.load(fh)
     except FileNotFoundError as exc:
         raise ConfigError(p, "<file>", "file not found", "check the path") from exc
+    except IsADirectoryError as exc:
+        raise ConfigError(p, "<file>", "is a folder, not a TOML file", "give a file") from exc
+    except PermissionError as exc:
+        raise ConfigError(p, "<file>", "cannot be read (permission denied)", "check it") from exc
+    except UnicodeDecodeError as exc:
+        raise ConfigError(
+            p, "<syntax>", f"not UTF-8 text ({exc.reason} at byte {exc.start})", "save it as UTF-8"
+        ) from exc
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(p, "<syntax>", f"not valid TOML ({exc})", "fix the syntax") from exc
 

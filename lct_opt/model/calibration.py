@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from lct_opt.io.atomic import atomic_write_text
+from lct_opt.io.atomic import atomic_write_text, nonfinite_path
 from lct_opt.io.toml import Fields, load_toml
 
 CALIBRATION_SCHEMA = 1
@@ -87,6 +87,9 @@ class CalibrationFile:
         prov = root.data.get("provenance", {})
         if not isinstance(prov, Mapping):
             raise root.error("provenance", "expected a table", "make it a [provenance] table")
+        bad = nonfinite_path(prov)
+        if bad is not None:
+            raise root.error(f"provenance.{bad}", "is not a finite number", "write a finite number")
         root.table("provenance", required=False)
         root.reject_unknown()
         return cls(vals["k_T"], vals["L_u"], dict(prov), p)

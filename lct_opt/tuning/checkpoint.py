@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from lct_opt.io.atomic import atomic_write_text
+from lct_opt.io.atomic import atomic_write_text, nonfinite_path, strict
 from lct_opt.io.errors import ConfigError
 
 SCHEMA = "lct-opt/checkpoint"
@@ -29,7 +29,6 @@ STAGES = ("global", "polish")
 is done (its best point and the record of the stages)."""
 
 _FIX = "delete the checkpoint file, or run the same command without --resume"
-_NONFINITE = "nonfinite"
 
 
 @dataclass(frozen=True)
@@ -41,7 +40,8 @@ class Generation:
     X : tuple of tuple of float
         The points asked for, in the unit box, (popsize, d).
     f : tuple of float
-        Their objective values, arcsec (non-finite values kept exactly).
+        Their objective values, arcsec (finite: a diverged candidate costs
+        :data:`lct_opt.tuning.objective.DIVERGED_COST`).
     """
 
     X: tuple[tuple[float, ...], ...]
@@ -76,27 +76,6 @@ class CheckpointState:
     stages: tuple[dict[str, Any], ...] = ()
 
 
-def _encode(obj: Any) -> Any:
-    """Floats that JSON cannot hold become ``{"nonfinite": "inf"}`` (exact, and strict JSON)."""
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return {_NONFINITE: repr(obj)}
-    if isinstance(obj, dict):
-        return {str(k): _encode(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_encode(v) for v in obj]
-    return obj
-
-
-def _decode(obj: Any) -> Any:
-    if isinstance(obj, dict):
-        if set(obj) == {_NONFINITE} and obj[_NONFINITE] in ("inf", "-inf", "nan"):
-            return float(obj[_NONFINITE])
-        return {k: _decode(v) for k, v in obj.items()}
-    if isinstance(obj, list):
-        return [_decode(v) for v in obj]
-    return obj
-
-
 def _is_real(v: Any) -> bool:
     return isinstance(v, int | float) and not isinstance(v, bool)
 
@@ -109,8 +88,8 @@ def _vector(v: Any, path: Path, field: str, finite: bool) -> tuple[float, ...]:
 
 
 def _real(v: Any, path: Path, field: str) -> float:
-    if not _is_real(v):
-        raise ConfigError(path, field, f"expected a number, got {type(v).__name__}", _FIX)
+    if not _is_real(v) or not math.isfinite(v):
+        raise ConfigError(path, field, f"expected a finite number, got {v!r}", _FIX)
     return float(v)
 
 
@@ -123,7 +102,7 @@ def _generations(v: Any, path: Path) -> tuple[Generation, ...]:
         if not isinstance(g, dict) or set(g) != {"X", "f"} or not isinstance(g["X"], list):
             raise ConfigError(path, where, "expected an object with X and f", _FIX)
         X = tuple(_vector(x, path, f"{where}.X", finite=True) for x in g["X"])
-        f = _vector(g["f"], path, f"{where}.f", finite=False)
+        f = _vector(g["f"], path, f"{where}.f", finite=True)
         if len(X) != len(f) or len({len(x) for x in X}) != 1:
             raise ConfigError(path, where, "X and f do not match in size", _FIX)
         out.append(Generation(X, f))
@@ -145,6 +124,8 @@ def _state(doc: dict[str, Any], path: Path) -> CheckpointState:
         stages = doc.get("stages")
         if not isinstance(stages, list) or not all(isinstance(s, dict) for s in stages):
             raise ConfigError(path, "stages", "expected a list of objects", _FIX)
+        if nonfinite_path(stages) is not None:
+            raise ConfigError(path, f"stages{nonfinite_path(stages)}", "non-finite number", _FIX)
         return CheckpointState(
             "polish",
             best_x=_vector(doc.get("best_x"), path, "best_x", finite=True),
@@ -201,7 +182,7 @@ class Checkpoint:
             )
         if doc.get("key") != self.key:
             return None
-        return _state(_decode(doc), p)
+        return _state(doc, p)
 
     def save(self, state: CheckpointState) -> None:
         """Write ``state`` atomically (unique temporary file, fsync, one rename)."""
@@ -218,7 +199,7 @@ class Checkpoint:
             doc["generations"] = [{"X": g.X, "f": g.f} for g in state.generations]
         else:
             doc.update(best_x=state.best_x, best_f=state.best_f, stages=state.stages)
-        text = json.dumps(_encode(doc), allow_nan=False, separators=(",", ":"))
+        text = json.dumps(strict(doc), allow_nan=False, separators=(",", ":"))
         atomic_write_text(self.path, text + "\n", mode=0o600)
 
     def clear(self) -> None:

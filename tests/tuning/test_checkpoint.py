@@ -31,8 +31,8 @@ class _Planted:
 
 def _state() -> CheckpointState:
     gens = (
-        Generation(((0.1, 0.2), (0.3, 0.4)), (1.5, math.inf)),
-        Generation(((0.5, 0.6), (0.7, 0.8)), (math.nan, -math.inf)),
+        Generation(((0.1, 0.2), (0.3, 0.4)), (1.5, 1e4)),
+        Generation(((0.5, 0.6), (0.7, 1 / 3)), (0.1 + 0.2, 2.0 / 3.0)),
     )
     return CheckpointState("global", f0=2.25, generations=gens)
 
@@ -42,12 +42,16 @@ def test_round_trip_is_exact_and_strict_json(tmp_path):
     ck.save(_state())
     text = (tmp_path / "a.ckpt").read_text()
     json.loads(text, parse_constant=lambda c: pytest.fail(f"bare {c} token"))
-    back = ck.load()
-    assert back is not None and back.stage == "global" and back.f0 == 2.25
-    f = [v for g in back.generations for v in g.f]
-    assert f[0] == 1.5 and f[1] == math.inf and math.isnan(f[2]) and f[3] == -math.inf
-    assert back.generations[1].X == ((0.5, 0.6), (0.7, 0.8))
+    assert ck.load() == _state()  # every float to the last bit
     assert (os.stat(tmp_path / "a.ckpt").st_mode & 0o777) == 0o600
+
+
+def test_non_finite_stage_records_are_stored_as_null(tmp_path):
+    ck = Checkpoint(tmp_path / "p.ckpt", "k1")
+    stages = ({"stage": "ipopt", "smoothed_objective": math.nan, "status": "nothing"},)
+    ck.save(CheckpointState("polish", best_x=(0.5, 0.25), best_f=2.0, stages=stages))
+    back = ck.load()
+    assert back is not None and back.stages[0]["smoothed_objective"] is None
 
 
 def test_planted_pickle_is_refused_and_not_executed(tmp_path):
