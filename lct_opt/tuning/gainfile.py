@@ -24,7 +24,7 @@ from lct_opt.controllers.catalog import CONTROLLER_NAMES
 from lct_opt.controllers.feedback import StateSpaceController
 from lct_opt.controllers.gains import GainSet
 from lct_opt.controllers.parameters import UNITS
-from lct_opt.io.atomic import atomic_write_json, finite_or_none
+from lct_opt.io.atomic import atomic_write_json, finite_or_none, nonfinite_path
 from lct_opt.io.errors import ConfigError
 from lct_opt.io.resources import display_path
 from lct_opt.io.safetext import is_safe_name
@@ -178,6 +178,18 @@ class Provenance:
             raise ConfigError(path, "provenance.model_hash", "missing", _FIX)
         known = {f for f in cls.__dataclass_fields__}
         kw = {k: v for k, v in d.items() if k in known}
+        for k in ("base_model_hash", "calibration_hash", "model_file", "calibration_file"):
+            if kw.get(k) is not None and not isinstance(kw[k], str):
+                raise ConfigError(path, f"provenance.{k}", f"expected text, got {kw[k]!r}", _FIX)
+        for k in ("spec_hash", "spec_file", "package_version"):
+            if not isinstance(kw.get(k, ""), str):
+                raise ConfigError(path, f"provenance.{k}", f"expected text, got {kw[k]!r}", _FIX)
+        for k in ("scenario_hashes", "optimizer"):
+            if not isinstance(kw.get(k, {}), Mapping):
+                raise ConfigError(path, f"provenance.{k}", "expected an object", _FIX)
+        bad = nonfinite_path(d)
+        if bad is not None:
+            raise ConfigError(path, f"provenance.{bad}", "is not a finite number", _FIX)
         return cls(**kw)
 
     def mismatch(self, model: ModelData) -> str | None:

@@ -309,8 +309,10 @@ def test_model_entry_may_state_its_own_range(tmp_path):
 
 
 def test_wind_record_in_milliseconds_is_refused(tmp_path, capsys):
+    """A 100 Hz anemometer record of 25 s with its time in milliseconds: read as seconds,
+    three samples (t = 0, 10, 20) would cover the 20 s run."""
     p = tmp_path / "wind_ms.csv"
-    p.write_text("t,v\n0,15.0\n10000,16.0\n20000,15.5\n30000,15.2\n")
+    p.write_text("t,v\n" + "".join(f"{10 * k},{15.0 + 0.01 * (k % 7)}\n" for k in range(2501)))
     assert cli_main.main(["simulate", "--controller", "p", "--wind-file", str(p)]) == EXIT_USAGE
     err = capsys.readouterr().err
     assert str(p) in err and "field 't'" in err and "milliseconds" in err and "Fix:" in err
@@ -325,16 +327,12 @@ def test_wind_record_in_seconds_replays(tmp_path, capsys):
 # ------------------------------------------------------------------- strict JSON output
 
 
-def test_diverging_run_prints_strict_json_with_a_reason(capsys):
+def test_diverging_run_prints_strict_json_with_a_reason(tmp_path, capsys):
     """A P loop with 1e4 V/deg diverges: its RMS is null (not a bare NaN token) and the
     document says why."""
-    argv = ["simulate", "--controller", "p", "--json"]
-    gains = Path(__file__).parent / "_k_p_high.toml"
-    try:
-        gains.write_text("[gains]\nK_p = 1.0e4\n")
-        code = cli_main.main([*argv, "--gains", str(gains)])
-    finally:
-        gains.unlink()
+    gains = tmp_path / "k_p_high.toml"
+    gains.write_text("[gains]\nK_p = 1.0e4\n")
+    code = cli_main.main(["simulate", "--controller", "p", "--json", "--gains", str(gains)])
     out = capsys.readouterr().out
     doc = json.loads(out, parse_constant=lambda c: pytest.fail(f"bare {c} token in --json"))
     assert code == 3 and doc["diverged"] is True

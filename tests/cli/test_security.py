@@ -127,7 +127,10 @@ def test_a_second_run_into_a_locked_out_refuses_clearly(tmp_path, spec, capsys):
         assert cli_main.main(argv) == EXIT_BUSY
         err = capsys.readouterr().err
         assert str(out) in err and "--wait" in err
-    assert not any(p.name.startswith(".lct") for p in out.iterdir())  # the lock adds no file
+        argv = ["sweep", "envelope", "--executor", "serial", "--out", str(out), "--json"]
+        assert cli_main.main(argv) == EXIT_BUSY
+        assert "another lct-opt run" in capsys.readouterr().err
+    assert list(out.iterdir()) == []  # the lock adds no file
 
 
 def _tune(spec: Path, out: Path, *extra: str) -> subprocess.Popen:

@@ -31,9 +31,13 @@ GAP_FACTOR = 10.0
 """Default gap threshold: a time step above this many median steps is a gap."""
 
 MAX_RECORD_STEP = 1.0
-"""Coarsest accepted median sample step over the simulated span, s: a record sampled more
-coarsely than a 1 Hz anemometer cannot carry the gusts the loop is scored on (and a median
-step of many seconds is most often a time column in milliseconds)."""
+"""Median sample step over the simulated span above which a record is suspect, s (coarser
+than a 1 Hz anemometer)."""
+
+MS_SPAN_FACTOR = 50.0
+"""A suspect record that also lasts this many times the simulated span or more is refused:
+the signature of a time column in milliseconds (a 100 Hz record in ms has 10 "s" steps and
+lasts 1000 times the run it was meant for)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -383,18 +387,20 @@ def resample_record(record: WindRecord, t_grid: np.ndarray) -> np.ndarray:
 
 def _check_resolution(record: WindRecord, g0: float, g1: float) -> None:
     """Refuse a record whose samples over the grid span [g0, g1] (s) are coarser than
-    :data:`MAX_RECORD_STEP`, naming the file, the time column and the likely fix."""
+    :data:`MAX_RECORD_STEP` while it lasts :data:`MS_SPAN_FACTOR` times that span or more
+    (time in milliseconds), naming the file, the time column and the fix."""
     inside = (record.t >= g0) & (record.t <= g1)
     lo = max(int(np.argmax(inside)) - 1, 0) if inside.any() else 0
     hi = min(int(len(inside) - np.argmax(inside[::-1])), len(inside) - 1) if inside.any() else 1
     span = record.t[lo : hi + 1]
     step = float(np.median(np.diff(span))) if span.size >= 2 else float(record.t[1] - record.t[0])
-    if step > MAX_RECORD_STEP:
+    if step > MAX_RECORD_STEP and record.duration >= MS_SPAN_FACTOR * (g1 - g0):
         raise ConfigError(
             record.path,
             record.time_column,
-            f"the samples are {step:g} s apart over the simulated {g1 - g0:g} s, coarser than "
-            f"{MAX_RECORD_STEP:g} s ({span.size} sample(s) cover the run)",
+            f"the samples are {step:g} s apart over the simulated {g1 - g0:g} s ({span.size} "
+            f"sample(s) cover the run) and the record lasts {record.duration:g} s: the time "
+            "looks like milliseconds",
             "give the time column in seconds (divide milliseconds by 1000), or supply a "
             "record sampled at 1 Hz or faster",
         )

@@ -131,6 +131,13 @@ def value_list(
     return tuple(vals)
 
 
+MAX_SEEDS = 10_000
+"""Most run seeds a list may name (the memory limit may refuse fewer)."""
+
+MAX_SEED = 2**63 - 1
+"""Largest run seed."""
+
+
 def seed_list(tab: Fields, key: str, default: tuple[int, ...] | None) -> tuple[int, ...]:
     """``seeds = K`` (run seeds 0..K-1) or a list of distinct integers >= 0.
 
@@ -144,6 +151,8 @@ def seed_list(tab: Fields, key: str, default: tuple[int, ...] | None) -> tuple[i
     if isinstance(raw, int) and not isinstance(raw, bool):
         if raw < 1:
             raise tab.error(key, f"must be >= 1, got {raw}", "give the number of seeds")
+        if raw > MAX_SEEDS:
+            raise tab.error(key, f"{raw} seeds is more than {MAX_SEEDS}", "use fewer seeds")
         return tuple(range(raw))
     if not isinstance(raw, list) or not raw:
         raise tab.error(
@@ -156,6 +165,10 @@ def seed_list(tab: Fields, key: str, default: tuple[int, ...] | None) -> tuple[i
             )
     if len(set(raw)) != len(raw):
         raise tab.error(key, f"repeated seeds in {raw}", "list each seed once")
+    if len(raw) > MAX_SEEDS or max(raw) > MAX_SEED:
+        raise tab.error(
+            key, f"more than {MAX_SEEDS} seeds, or a seed above {MAX_SEED}", "use fewer seeds"
+        )
     return tuple(raw)
 
 
