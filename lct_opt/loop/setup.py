@@ -93,6 +93,7 @@ def default_hinf(model: ModelData | None = None) -> StateSpaceController:
         cached,
     )
     synthesize("riccati", model=model).save(cached)
+    cached.chmod(0o600)  # the cache is private to this user
     return _load(cached)
 
 
