@@ -34,6 +34,10 @@ def _is_number(v: Any) -> bool:
     return isinstance(v, int | float) and not isinstance(v, bool)
 
 
+MAX_AXIS = 10_000
+"""Most values one axis may hold (a spec's cells are bounded in :mod:`.spec` as well)."""
+
+
 def _linspace(tab: Fields, key: str, unit: str) -> list[float]:
     """``{start, stop, num}``: ``num`` values from start to stop inclusive, rounded to 1e-10."""
     sub = tab.table(key)
@@ -43,6 +47,8 @@ def _linspace(tab: Fields, key: str, unit: str) -> list[float]:
     sub.reject_unknown()
     if num < 1:
         raise sub.error("num", f"must be >= 1, got {num}", "give the number of values")
+    if num > MAX_AXIS:
+        raise sub.error("num", f"{num} values is more than {MAX_AXIS}", "use a coarser axis")
     if stop < start:
         raise sub.error("stop", f"{stop} is below start = {start} (reversed)", "make start <= stop")
     if num > 1 and stop == start:
@@ -54,6 +60,8 @@ def _listed(tab: Fields, key: str, raw: list, unit: str, example: str) -> list[f
     """A non-empty list of finite plain numbers."""
     if not raw:
         raise tab.error(key, "empty list", f"give at least one value, e.g. {example}")
+    if len(raw) > MAX_AXIS:
+        raise tab.error(key, f"{len(raw)} values is more than {MAX_AXIS}", "use fewer values")
     for i, v in enumerate(raw):
         if not _is_number(v):
             raise tab.error(
