@@ -8,9 +8,10 @@ suite within a minute. No example database is written (the work tree stays clean
 from __future__ import annotations
 
 import os
-from collections import Counter, defaultdict
+from collections import Counter
 
 from hypothesis import HealthCheck, settings
+from mutate import COUNTS
 
 PROFILES = {"ci": 150, "deep": 3000}
 """Examples per fuzz test in each profile."""
@@ -32,9 +33,6 @@ settings.register_profile(
 )
 PROFILE = os.environ.get("LCT_OPT_FUZZ", "ci")
 settings.load_profile(PROFILE if PROFILE in PROFILES else "ci")
-
-COUNTS: dict[str, Counter] = defaultdict(Counter)
-"""Loader name to its tally: cases, accepted, refused (a traceback fails the test)."""
 
 
 def pytest_terminal_summary(terminalreporter) -> None:

@@ -11,12 +11,17 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+from collections import Counter, defaultdict
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from hypothesis import strategies as st
+
+COUNTS: dict[str, Counter] = defaultdict(Counter)
+"""Loader name to its tally: cases, accepted, refused, tracebacks, non-finite acceptances
+(the fuzz tests fill it; ``conftest.py`` prints it)."""
 
 HOSTILE_NUMBERS = (
     math.nan,

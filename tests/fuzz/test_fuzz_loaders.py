@@ -26,10 +26,9 @@ from typing import Any
 import numpy as np
 import pytest
 import valid_files
-from conftest import COUNTS
 from hypothesis import given
 from hypothesis import strategies as st
-from mutate import mutated_bytes, mutated_document, nonfinite_paths, to_json, to_toml
+from mutate import COUNTS, mutated_bytes, mutated_document, nonfinite_paths, to_json, to_toml
 
 from lct_opt.analysis.robust_spec import load_robust_spec
 from lct_opt.cli import main as cli_main
