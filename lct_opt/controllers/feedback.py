@@ -219,6 +219,10 @@ def load_controller(path: str | Path) -> StateSpaceController:
         ) from exc
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise ConfigError(p, "<syntax>", f"not valid JSON ({exc})", _FIX) from exc
+    except OSError as exc:
+        raise ConfigError(
+            p, "<file>", f"cannot be read ({exc.strerror})", "check the path"
+        ) from exc
     K = StateSpaceController.from_dict(data, p)
     return StateSpaceController(K.A, K.B, K.C, K.D, display_path(p) or "", K.metadata)
 

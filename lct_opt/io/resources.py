@@ -81,8 +81,10 @@ def resolve(ref: str | Path, kind: str, what: str) -> Path:
     """
     if not is_name(ref):
         return Path(ref)
+    from lct_opt.io.safetext import is_safe_name
+
     p = data_file(kind, str(ref))
-    if not p.exists():
+    if not is_safe_name(str(ref)) or not p.exists():
         known = ", ".join(shipped_names(kind)) or "none"
         raise ConfigError(
             str(ref),
@@ -91,6 +93,23 @@ def resolve(ref: str | Path, kind: str, what: str) -> Path:
             f"give a file path or use one of: {known}",
         )
     return p
+
+
+def kind_of(path: str | Path) -> str:
+    """``"file"``, ``"dir"`` or ``"missing"`` for a path a user gave.
+
+    Raises
+    ------
+    ConfigError
+        When the path cannot even be looked at (a name too long, a permission denied).
+    """
+    p = Path(path)
+    try:
+        return "dir" if p.is_dir() else "file" if p.is_file() else "missing"
+    except OSError as exc:
+        raise ConfigError(
+            p, "<file>", f"cannot be read ({exc.strerror})", "check the path"
+        ) from exc
 
 
 def display_path(path: str | Path | None) -> str | None:

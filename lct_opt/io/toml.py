@@ -30,6 +30,10 @@ def load_toml(path: str | Path) -> dict[str, Any]:
         ) from exc
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(p, "<syntax>", f"not valid TOML ({exc})", "fix the syntax") from exc
+    except OSError as exc:
+        raise ConfigError(
+            p, "<file>", f"cannot be read ({exc.strerror})", "check the path"
+        ) from exc
 
 
 def file_sha256(path: str | Path) -> str:

@@ -111,7 +111,7 @@ def load_hinf(
     if path is None:
         return default_hinf(model)
     p = Path(path)
-    K = _load(p) if p.is_file() else load_controller(p)
+    K = _load(p) if resources.kind_of(p) == "file" else load_controller(p)
     if model is not None:
         check_designed_for(K, model.plant, p)
     return K

@@ -444,6 +444,10 @@ def _read_document(p: Path) -> dict[str, Any]:
         raise ConfigError(p, "<file>", "is a folder, not a gain set", "give a .json file") from exc
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise ConfigError(p, "<syntax>", f"not valid JSON ({exc})", _FIX) from exc
+    except OSError as exc:
+        raise ConfigError(
+            p, "<file>", f"cannot be read ({exc.strerror})", "check the path"
+        ) from exc
     if not isinstance(doc, dict):
         raise ConfigError(p, "<root>", f"expected a JSON object, got {type(doc).__name__}", _FIX)
     if doc.get("schema") != SCHEMA:

@@ -99,7 +99,7 @@ def load_gain_ref(ref: str | Path | None, model: ModelData, force: bool = False)
     if ref is None:
         return LoadedGains(load_gains(), "default")
     p = Path(ref)
-    if p.is_dir():
+    if resources.kind_of(p) == "dir":
         raise ConfigError(
             p, "<file>", "is a folder, not a gain set", "give one .json or .toml file in it"
         )

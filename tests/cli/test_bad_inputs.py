@@ -337,3 +337,25 @@ def test_diverging_run_prints_strict_json_with_a_reason(tmp_path, capsys):
     doc = json.loads(out, parse_constant=lambda c: pytest.fail(f"bare {c} token in --json"))
     assert code == 3 and doc["diverged"] is True
     assert doc["rms_arcsec"] is None and doc["diverge_reason"]
+
+
+# ------------------------------------------------------------------- paths themselves
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["simulate", "--scenario", "é" * 300],
+        ["simulate", "--gains", "x" * 5000 + ".json"],
+        ["simulate", "--controller", "hinf", "--hinf", "y" * 5000 + ".json"],
+        ["simulate", "--wind-file", "."],
+        ["tune", "--spec", "z" * 300],
+    ],
+    ids=["long name", "long gains path", "long hinf path", "wind file is a folder", "long spec"],
+)
+def test_unreadable_paths_are_refused_cleanly(argv, capsys):
+    """A name too long for the file system, or a folder where a file is wanted, is a bad
+    input (status 2), never an internal error."""
+    assert cli_main.main(argv) == EXIT_USAGE
+    err = capsys.readouterr().err
+    assert "internal error" not in err and "Fix:" in err

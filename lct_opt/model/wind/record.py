@@ -170,7 +170,14 @@ def _data_rows(p: Path) -> list[tuple[int, list[str]]]:
         raise ConfigError(p, "<file>", "file not found", "check the path") from exc
     except UnicodeDecodeError as exc:
         raise ConfigError(p, "<file>", "not a UTF-8 text file", "save it as UTF-8 CSV") from exc
-    rows = [(i + 1, row) for i, row in enumerate(csv.reader(text.splitlines()))]
+    except OSError as exc:
+        raise ConfigError(
+            p, "<file>", f"cannot be read ({exc.strerror})", "check the path"
+        ) from exc
+    try:
+        rows = [(i + 1, row) for i, row in enumerate(csv.reader(text.splitlines()))]
+    except csv.Error as exc:
+        raise ConfigError(p, "<file>", f"not a CSV file ({exc})", "save it as plain CSV") from exc
     return [
         (ln, r)
         for ln, r in rows

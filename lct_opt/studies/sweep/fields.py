@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from lct_opt.io import resources
 from lct_opt.io.toml import Fields
 
 __all__ = ["existing_file", "mark_used", "raw_value", "seed_list", "spec_path", "value_list"]
@@ -197,6 +198,6 @@ def existing_file(tab: Fields, key: str, base_dir: Path, suffixes: tuple[str, ..
         raise tab.error(
             key, f"{value!r} is not a {' or '.join(suffixes)} file", "give the file's path"
         )
-    if not p.is_file():
+    if resources.kind_of(p) != "file":
         raise tab.error(key, f"file not found: {p}", "check the path (relative to the spec file)")
     return p
