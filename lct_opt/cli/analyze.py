@@ -13,10 +13,14 @@ from __future__ import annotations
 import argparse
 
 from lct_opt.cli.common import (
+    add_cluster_options,
     add_model_options,
     default_out,
     emit,
+    executor_options,
     load_model_arg,
+    nonneg_int,
+    positive_float,
     positive_int,
     seed_list,
 )
@@ -32,9 +36,7 @@ def _scenarios(ref: str | None) -> list:
 
 
 def _executor(args: argparse.Namespace):
-    from lct_opt.parallel.executors import ExecutorOptions
-
-    return ExecutorOptions(kind=args.executor, workers=args.workers, cluster=args.cluster)
+    return executor_options(args, args.executor, args.workers)
 
 
 # ------------------------------------------------------------------------------ handlers
@@ -236,8 +238,10 @@ def _executor_args(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--executor", default="serial", choices=EXECUTORS, help="where batches run (default serial)"
     )
-    p.add_argument("--workers", type=int, default=0, help="worker processes (0: one per core)")
-    p.add_argument("--cluster", default=None, help="Dask scheduler address (tcp://host:8786)")
+    p.add_argument(
+        "--workers", type=nonneg_int, default=0, help="worker processes (0: one per core)"
+    )
+    add_cluster_options(p)
 
 
 def register(subparsers) -> None:
@@ -283,7 +287,7 @@ def register(subparsers) -> None:
         default=None,
         help="controller (repeatable; default: all four, or the JSON gain set's)",
     )
-    p.add_argument("--dt", type=float, default=1e-3, help="loop step, s")
+    p.add_argument("--dt", type=positive_float, default=1e-3, help="loop step, s")
     p.add_argument(
         "--out",
         default=None,

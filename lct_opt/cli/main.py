@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import sys
 from collections.abc import Sequence
 
@@ -35,6 +36,7 @@ from lct_opt.cli.common import (
     EXIT_INTERRUPTED,
     EXIT_USAGE,
     add_quiet,
+    positive_float,
 )
 from lct_opt.io import progress
 from lct_opt.io.errors import LctOptError
@@ -69,6 +71,14 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument(
         "--debug", action="store_true", help="on an internal error, print the full traceback"
     )
+    ap.add_argument(
+        "--max-memory",
+        type=positive_float,
+        default=None,
+        metavar="GIB",
+        help="refuse work estimated to need more memory than this, GiB (default "
+        "$LCT_OPT_MAX_MEMORY, else half of this machine's memory)",
+    )
     sub = ap.add_subparsers(dest="command", required=True)
     for mod in COMMANDS:
         mod.register(sub)
@@ -95,12 +105,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     quiet = bool(getattr(args, "quiet", False))
     configure_process(quiet)
+    if args.max_memory is not None:
+        from lct_opt.io.limits import MEMORY_ENV
+
+        os.environ[MEMORY_ENV] = repr(args.max_memory)  # workers inherit it
     try:
         with progress.quiet(quiet):
             return int(args.func(args))
     except LctOptError as exc:
         print(f"lct-opt: error: {exc}", file=sys.stderr)
-        return EXIT_USAGE
+        return int(getattr(exc, "exit_code", EXIT_USAGE))
     except KeyboardInterrupt:
         print("lct-opt: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED

@@ -18,7 +18,7 @@ from typing import Any
 import control
 import numpy as np
 
-from lct_opt.io.atomic import atomic_write_text
+from lct_opt.io.atomic import atomic_write_text, nonfinite_path
 from lct_opt.io.errors import ConfigError
 from lct_opt.model.plant import zoh
 
@@ -190,6 +190,9 @@ class StateSpaceController:
             if not np.all(np.isfinite(M)):
                 raise ConfigError(path, key, "has NaN or infinite entries", "write finite numbers")
         meta = {k: v for k, v in data.items() if k not in ("A", "B", "C", "D")}
+        bad = nonfinite_path(meta)
+        if bad is not None:
+            raise ConfigError(path, bad, "is not a finite number", "write a finite number or null")
         src = "" if path is None else str(path)
         A, B, C, D = mats
         return cls(A, B, C, D, source=src, metadata=meta)
@@ -216,6 +219,10 @@ def load_controller(path: str | Path) -> StateSpaceController:
         ) from exc
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise ConfigError(p, "<syntax>", f"not valid JSON ({exc})", _FIX) from exc
+    except OSError as exc:
+        raise ConfigError(
+            p, "<file>", f"cannot be read ({exc.strerror})", "check the path"
+        ) from exc
     K = StateSpaceController.from_dict(data, p)
     return StateSpaceController(K.A, K.B, K.C, K.D, display_path(p) or "", K.metadata)
 

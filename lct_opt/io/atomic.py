@@ -15,8 +15,12 @@ from pathlib import Path
 from typing import Any
 
 
-def atomic_write_text(path: str | Path, text: str) -> Path:
-    """Write ``text`` to ``path`` so readers see the old file or the new one, never half."""
+def atomic_write_text(path: str | Path, text: str, mode: int = 0o644) -> Path:
+    """Write ``text`` to ``path`` so readers see the old file or the new one, never half.
+
+    The temporary file has a unique name in the target folder (two writers never share
+    one), is flushed and fsynced, given ``mode`` and renamed over ``path``.
+    """
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", dir=p.parent)
@@ -25,7 +29,7 @@ def atomic_write_text(path: str | Path, text: str) -> Path:
             fh.write(text)
             fh.flush()
             os.fsync(fh.fileno())
-        os.chmod(tmp, 0o644)  # mkstemp makes 0600; results are meant to be read by others
+        os.chmod(tmp, mode)  # mkstemp makes 0600; results are meant to be read by others
         os.replace(tmp, p)
     finally:
         if os.path.exists(tmp):
@@ -50,6 +54,25 @@ def strict(obj: Any) -> Any:
     if isinstance(obj, list | tuple):
         return [strict(v) for v in obj]
     return obj
+
+
+def nonfinite_path(obj: Any, where: str = "") -> str | None:
+    """The dotted path of the first NaN or infinite number inside a parsed document (dicts,
+    lists, numbers), or None when every number is finite. Loaders use it to refuse free-form
+    tables (provenance, metadata) that smuggle a non-finite value in."""
+    if isinstance(obj, float):
+        return None if math.isfinite(obj) else (where or "<root>")
+    if isinstance(obj, dict):
+        for k, v in obj.items():
+            hit = nonfinite_path(v, f"{where}.{k}" if where else str(k))
+            if hit is not None:
+                return hit
+    elif isinstance(obj, list | tuple):
+        for i, v in enumerate(obj):
+            hit = nonfinite_path(v, f"{where}[{i}]")
+            if hit is not None:
+                return hit
+    return None
 
 
 def dumps(obj: Any, indent: int | None = 2) -> str:

@@ -24,8 +24,10 @@ def wind_torque_batch(
     A record's torque column is replayed as written; a speed-only record goes through the
     model's admittance and torque law (:func:`lct_opt.model.wind.replay.replay_record`).
     """
+    from lct_opt.io.limits import check_run_batch
     from lct_opt.model import wind
 
+    check_run_batch(len(seeds), scenario.n_steps, f"scenario {scenario.name}")
     if wind_file is not None:
         rec = wind.load_wind_record(wind_file)
         t = np.arange(scenario.n_steps) * scenario.dt

@@ -60,7 +60,10 @@ def check_designed_for(K: StateSpaceController, plant: PlantParams, path: str | 
 
 def hinf_cache_file(plant: PlantParams) -> Path:
     """Where the H-inf controller synthesised for ``plant`` is cached (user cache folder)."""
-    return resources.cache_dir() / "controllers" / f"hinf_riccati_{plant.hash[:20]}.json"
+    from lct_opt.io.private import private_dir
+
+    folder = private_dir(private_dir(resources.cache_dir()) / "controllers")
+    return folder / f"hinf_riccati_{plant.hash[:20]}.json"
 
 
 def default_hinf(model: ModelData | None = None) -> StateSpaceController:
@@ -78,6 +81,9 @@ def default_hinf(model: ModelData | None = None) -> StateSpaceController:
         return shipped
     cached = hinf_cache_file(plant)
     if cached.is_file():
+        from lct_opt.io.private import check_private_file
+
+        check_private_file(cached)
         return _load(cached)
     from lct_opt.synth import synthesize
 
@@ -88,6 +94,7 @@ def default_hinf(model: ModelData | None = None) -> StateSpaceController:
         cached,
     )
     synthesize("riccati", model=model).save(cached)
+    cached.chmod(0o600)  # the cache is private to this user
     return _load(cached)
 
 
@@ -105,7 +112,7 @@ def load_hinf(
     if path is None:
         return default_hinf(model)
     p = Path(path)
-    K = _load(p) if p.is_file() else load_controller(p)
+    K = _load(p) if resources.kind_of(p) == "file" else load_controller(p)
     if model is not None:
         check_designed_for(K, model.plant, p)
     return K

@@ -259,10 +259,11 @@ class StepTraces:
 def step_traces(
     model: ModelData, gains: GainSet, seed: int, hinf=None, windy: Scenario | None = None
 ) -> StepTraces:
-    """The runs of Fig. 5: the switch disabled (delta_h = 1e6 deg) against the gains' own."""
+    """The runs of Fig. 5: the switch disabled (delta_h = 360 deg, the largest plausible
+    threshold, which no pointing error reaches) against the gains' own."""
     windy = windy or load_scenario("v20-a10")
     calm = windy.with_wind(0.0, 0.0, name="no wind")
-    no_csp = gains.replace(delta_h=1e6)
+    no_csp = gains.replace(delta_h=360.0)
     runs = {}
     for sc in (calm, windy):
         for ctrl in CONTROLLER_NAMES:

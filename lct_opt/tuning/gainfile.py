@@ -24,9 +24,10 @@ from lct_opt.controllers.catalog import CONTROLLER_NAMES
 from lct_opt.controllers.feedback import StateSpaceController
 from lct_opt.controllers.gains import GainSet
 from lct_opt.controllers.parameters import UNITS
-from lct_opt.io.atomic import atomic_write_json, finite_or_none
+from lct_opt.io.atomic import atomic_write_json, finite_or_none, nonfinite_path
 from lct_opt.io.errors import ConfigError
 from lct_opt.io.resources import display_path
+from lct_opt.io.safetext import is_safe_name
 from lct_opt.loop.structure import Sampling
 from lct_opt.model.params import ModelData
 
@@ -177,6 +178,18 @@ class Provenance:
             raise ConfigError(path, "provenance.model_hash", "missing", _FIX)
         known = {f for f in cls.__dataclass_fields__}
         kw = {k: v for k, v in d.items() if k in known}
+        for k in ("base_model_hash", "calibration_hash", "model_file", "calibration_file"):
+            if kw.get(k) is not None and not isinstance(kw[k], str):
+                raise ConfigError(path, f"provenance.{k}", f"expected text, got {kw[k]!r}", _FIX)
+        for k in ("spec_hash", "spec_file", "package_version"):
+            if not isinstance(kw.get(k, ""), str):
+                raise ConfigError(path, f"provenance.{k}", f"expected text, got {kw[k]!r}", _FIX)
+        for k in ("scenario_hashes", "optimizer"):
+            if not isinstance(kw.get(k, {}), Mapping):
+                raise ConfigError(path, f"provenance.{k}", "expected an object", _FIX)
+        bad = nonfinite_path(d)
+        if bad is not None:
+            raise ConfigError(path, f"provenance.{bad}", "is not a finite number", _FIX)
         return cls(**kw)
 
     def mismatch(self, model: ModelData) -> str | None:
@@ -431,6 +444,10 @@ def _read_document(p: Path) -> dict[str, Any]:
         raise ConfigError(p, "<file>", "is a folder, not a gain set", "give a .json file") from exc
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise ConfigError(p, "<syntax>", f"not valid JSON ({exc})", _FIX) from exc
+    except OSError as exc:
+        raise ConfigError(
+            p, "<file>", f"cannot be read ({exc.strerror})", "check the path"
+        ) from exc
     if not isinstance(doc, dict):
         raise ConfigError(p, "<root>", f"expected a JSON object, got {type(doc).__name__}", _FIX)
     if doc.get("schema") != SCHEMA:
@@ -529,8 +546,27 @@ def _check_lqr(gs: GainSetFile, model: ModelData, p: Path) -> None:
         )
 
 
+TOP_LEVEL = (
+    "baseline",
+    "controller",
+    "feedback",
+    "lqr_dob",
+    "objective",
+    "params",
+    "provenance",
+    "sampling",
+    "scenarios",
+    "schema",
+    "schema_version",
+)
+"""The top-level fields of a gain-set document; any other is refused."""
+
+
 def gainset_from_dict(doc: Mapping[str, Any], p: Path) -> GainSetFile:
     """The typed gain set of a parsed document (checked field by field)."""
+    unknown = sorted(str(k) for k in doc if k not in TOP_LEVEL)
+    if unknown:
+        raise ConfigError(p, unknown[0], "unknown field", "remove it; gain sets are not edited")
     controller = doc.get("controller")
     if controller not in CONTROLLER_NAMES:
         raise ConfigError(
@@ -540,8 +576,15 @@ def gainset_from_dict(doc: Mapping[str, Any], p: Path) -> GainSetFile:
             f"use one of {', '.join(CONTROLLER_NAMES)}",
         )
     scen = doc.get("scenarios")
-    if not isinstance(scen, list) or not scen or not all(isinstance(s, str) for s in scen):
+    if not isinstance(scen, list) or not scen or not all(is_safe_name(s) for s in scen):
         raise ConfigError(p, "scenarios", "expected a non-empty list of scenario names", _FIX)
+    if str(controller).startswith("hinf") and doc.get("feedback") is None:
+        raise ConfigError(
+            p,
+            "feedback",
+            f"a {controller} gain set needs the H-inf controller it was tuned with, got null",
+            _FIX,
+        )
     obj = doc.get("objective")
     base = doc.get("baseline")
     if not isinstance(obj, Mapping):

@@ -37,6 +37,15 @@ speed at the dish before the admittance (m/s), and the torque the simulator appl
 GAP_FACTOR = 10.0
 """Default gap threshold: a time step above this many median steps is a gap."""
 
+MAX_RECORD_STEP = 1.0
+"""Median sample step over the simulated span above which a record is suspect, s (coarser
+than a 1 Hz anemometer)."""
+
+MS_SPAN_FACTOR = 50.0
+"""A suspect record that also lasts this many times the simulated span or more is refused:
+the signature of a time column in milliseconds (a 100 Hz record in ms has 10 "s" steps and
+lasts 1000 times the run it was meant for)."""
+
 
 @dataclass(frozen=True, eq=False)
 class WindRecord:
@@ -198,7 +207,14 @@ def _data_rows(p: Path) -> list[tuple[int, list[str]]]:
         raise ConfigError(p, "<file>", "file not found", "check the path") from exc
     except UnicodeDecodeError as exc:
         raise ConfigError(p, "<file>", "not a UTF-8 text file", "save it as UTF-8 CSV") from exc
-    rows = [(i + 1, row) for i, row in enumerate(csv.reader(text.splitlines()))]
+    except OSError as exc:
+        raise ConfigError(
+            p, "<file>", f"cannot be read ({exc.strerror})", "check the path"
+        ) from exc
+    try:
+        rows = [(i + 1, row) for i, row in enumerate(csv.reader(text.splitlines()))]
+    except csv.Error as exc:
+        raise ConfigError(p, "<file>", f"not a CSV file ({exc})", "save it as plain CSV") from exc
     return [
         (ln, r)
         for ln, r in rows
@@ -445,8 +461,31 @@ def resample_values(record: WindRecord, t_grid: np.ndarray, values: np.ndarray) 
             f"supply a record covering at least {g0:g}..{g1:g} s (a record is never padded), "
             "or shorten the simulation horizon",
         )
+    _check_resolution(record, g0, g1)
     out = np.interp(np.clip(tg, r0, r1), record.t, values)
     k = np.searchsorted(record.t, tg)
     hit = (k < record.t.size) & (record.t[np.minimum(k, record.t.size - 1)] == tg)
     out[hit] = values[k[hit]]  # exact samples, whatever interp's rounding
     return out
+
+
+def _check_resolution(record: WindRecord, g0: float, g1: float) -> None:
+    """Refuse a record whose samples over the grid span [g0, g1] (s) are coarser than
+    :data:`MAX_RECORD_STEP` while it lasts :data:`MS_SPAN_FACTOR` times that span or more
+    (time in milliseconds), naming the file, the time column and the fix."""
+    inside = (record.t >= g0) & (record.t <= g1)
+    lo = max(int(np.argmax(inside)) - 1, 0) if inside.any() else 0
+    hi = min(int(len(inside) - np.argmax(inside[::-1])), len(inside) - 1) if inside.any() else 1
+    span = record.t[lo : hi + 1]
+    step = float(np.median(np.diff(span))) if span.size >= 2 else float(record.t[1] - record.t[0])
+    if step > MAX_RECORD_STEP and record.duration >= MS_SPAN_FACTOR * (g1 - g0):
+        raise ConfigError(
+            record.path,
+            record.time_column,
+            f"the samples are {step:g} s apart over the simulated {g1 - g0:g} s ({span.size} "
+            f"sample(s) cover the run) and the record lasts {record.duration:g} s: the time "
+            "looks like milliseconds",
+            "give the time column in seconds (divide milliseconds by 1000), or supply a "
+            "record sampled at 1 Hz or faster",
+        )
+

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from lct_opt.io import resources
 from lct_opt.io.toml import Fields
 
 __all__ = ["existing_file", "mark_used", "raw_value", "seed_list", "spec_path", "value_list"]
@@ -34,6 +35,10 @@ def _is_number(v: Any) -> bool:
     return isinstance(v, int | float) and not isinstance(v, bool)
 
 
+MAX_AXIS = 10_000
+"""Most values one axis may hold (a spec's cells are bounded in :mod:`.spec` as well)."""
+
+
 def _linspace(tab: Fields, key: str, unit: str) -> list[float]:
     """``{start, stop, num}``: ``num`` values from start to stop inclusive, rounded to 1e-10."""
     sub = tab.table(key)
@@ -43,6 +48,8 @@ def _linspace(tab: Fields, key: str, unit: str) -> list[float]:
     sub.reject_unknown()
     if num < 1:
         raise sub.error("num", f"must be >= 1, got {num}", "give the number of values")
+    if num > MAX_AXIS:
+        raise sub.error("num", f"{num} values is more than {MAX_AXIS}", "use a coarser axis")
     if stop < start:
         raise sub.error("stop", f"{stop} is below start = {start} (reversed)", "make start <= stop")
     if num > 1 and stop == start:
@@ -54,6 +61,8 @@ def _listed(tab: Fields, key: str, raw: list, unit: str, example: str) -> list[f
     """A non-empty list of finite plain numbers."""
     if not raw:
         raise tab.error(key, "empty list", f"give at least one value, e.g. {example}")
+    if len(raw) > MAX_AXIS:
+        raise tab.error(key, f"{len(raw)} values is more than {MAX_AXIS}", "use fewer values")
     for i, v in enumerate(raw):
         if not _is_number(v):
             raise tab.error(
@@ -131,6 +140,13 @@ def value_list(
     return tuple(vals)
 
 
+MAX_SEEDS = 10_000
+"""Most run seeds a list may name (the memory limit may refuse fewer)."""
+
+MAX_SEED = 2**63 - 1
+"""Largest run seed."""
+
+
 def seed_list(tab: Fields, key: str, default: tuple[int, ...] | None) -> tuple[int, ...]:
     """``seeds = K`` (run seeds 0..K-1) or a list of distinct integers >= 0.
 
@@ -144,6 +160,8 @@ def seed_list(tab: Fields, key: str, default: tuple[int, ...] | None) -> tuple[i
     if isinstance(raw, int) and not isinstance(raw, bool):
         if raw < 1:
             raise tab.error(key, f"must be >= 1, got {raw}", "give the number of seeds")
+        if raw > MAX_SEEDS:
+            raise tab.error(key, f"{raw} seeds is more than {MAX_SEEDS}", "use fewer seeds")
         return tuple(range(raw))
     if not isinstance(raw, list) or not raw:
         raise tab.error(
@@ -156,6 +174,10 @@ def seed_list(tab: Fields, key: str, default: tuple[int, ...] | None) -> tuple[i
             )
     if len(set(raw)) != len(raw):
         raise tab.error(key, f"repeated seeds in {raw}", "list each seed once")
+    if len(raw) > MAX_SEEDS or max(raw) > MAX_SEED:
+        raise tab.error(
+            key, f"more than {MAX_SEEDS} seeds, or a seed above {MAX_SEED}", "use fewer seeds"
+        )
     return tuple(raw)
 
 
@@ -176,6 +198,6 @@ def existing_file(tab: Fields, key: str, base_dir: Path, suffixes: tuple[str, ..
         raise tab.error(
             key, f"{value!r} is not a {' or '.join(suffixes)} file", "give the file's path"
         )
-    if not p.is_file():
+    if resources.kind_of(p) != "file":
         raise tab.error(key, f"file not found: {p}", "check the path (relative to the spec file)")
     return p
