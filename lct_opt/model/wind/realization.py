@@ -55,6 +55,17 @@ def _lincomb(
     return out
 
 
+def draw_noise(rng: np.random.Generator, z0: np.ndarray, e: np.ndarray) -> None:
+    """Draw one run's white noise, in the order every realisation uses.
+
+    ``z0`` (n,) first, for the initial state, then ``e`` (n_steps - 1, n) for the process
+    noise, both C-contiguous and filled in place: the same stream as
+    ``standard_normal(n)`` followed by ``standard_normal((n_steps - 1, n))``.
+    """
+    rng.standard_normal(out=z0)
+    rng.standard_normal(out=e)
+
+
 def _simulate(
     disc: DiscreteGustFilter,
     n_steps: int,
@@ -78,10 +89,11 @@ def _simulate(
     Lp, Lq = _psd_factor(disc.P), _psd_factor(disc.Qd)
     z0 = np.empty((n, R))
     e = np.empty((n, R, n_steps - 1))  # e[j] contiguous (runs, time)
+    first = np.empty(n)
     draw = np.empty((n_steps - 1, n))
     for r, rng in enumerate(rngs):
-        z0[:, r] = rng.standard_normal(n)
-        rng.standard_normal(out=draw)  # the same stream as standard_normal((n_steps - 1, n))
+        draw_noise(rng, first, draw)
+        z0[:, r] = first
         e[:, r, :] = draw.T
     seq = np.empty((R, n_steps))  # [x_i[0], drive_i[0..N-2]]
     acc = np.empty((R, n_steps - 1))
@@ -351,6 +363,99 @@ def _scaled_gusts(
     scales = _gust_scales(scenario, wind_params, raw)
     dv = raw * scales
     return dv, (dv if raw_e is raw else raw_e * scales), scales
+
+
+@dataclass(frozen=True, eq=False)
+class GustPlan:
+    """The numbers behind a scenario's realisations, for a replay outside NumPy.
+
+    A run is :func:`draw_noise` from :func:`run_rng`, then ``x_0 = L_p z_0``,
+    ``x_{k+1} = A_d x_k + L_q e_k`` (state i after states j < i, as :func:`wind_batch`
+    evaluates it: ``x_i[k+1] = Ad[i,i] x_i[k] + (sum_j L_q[i,j] e_j[k] + sum_{j<i} Ad[i,j]
+    x_j[k])``, each sum in increasing j), the unscaled gusts ``C x_k`` and ``C_e x_k`` (sums
+    in increasing j), the Eq. 35 scale and the torque ``k_T v_e |v_e|`` of
+    ``v_e = vbar + scale C_e x_k``. Replayed in that order it gives :func:`realize_batch`'s
+    torque bit for bit.
+
+    Attributes
+    ----------
+    filter : DiscreteGustFilter
+    Lp, Lq : ndarray, (n, n)
+        Factors of the stationary and the process-noise covariance, 1/s^1/2 (unit of w).
+    mean_speed : float
+        vbar, m/s.
+    amplitude : float
+        The Eq. 35 target A, m/s.
+    fixed_scale : float or None
+        The common scale of ``gust_scaling = "expected"``, 1; None when each realisation is
+        scaled to A by its own (max - min)/2.
+    k_T : float
+        Conversion factor, N m s^2/m^2.
+    """
+
+    filter: DiscreteGustFilter
+    Lp: np.ndarray
+    Lq: np.ndarray
+    mean_speed: float
+    amplitude: float
+    fixed_scale: float | None
+    k_T: float
+
+
+@functools.lru_cache(maxsize=64)
+def _plan_filter(
+    mean_speed: float, wind_params: WindParams, dt: float
+) -> tuple[DiscreteGustFilter, np.ndarray, np.ndarray]:
+    """The discrete gust filter and its noise factors (read-only), cached: a sweep asks for
+    the same wind many times."""
+    disc = discretize_filter(gust_filter(mean_speed, wind_params), dt)
+    return disc, _readonly(_psd_factor(disc.P)), _readonly(_psd_factor(disc.Qd))
+
+
+def gust_plan(
+    scenario: Scenario, wind_params: WindParams, k_T: float | None = None
+) -> GustPlan | None:
+    """The :class:`GustPlan` of a scenario's wind; None for a zero gust amplitude (its torque
+    is the constant ``k_T vbar |vbar|`` and no noise is drawn).
+
+    Raises
+    ------
+    ConfigError
+        As :func:`realize_batch` does: a gust without a positive mean speed, or fewer than
+        2 steps.
+    """
+    if scenario.gust_amplitude == 0.0:
+        return None
+    if scenario.mean_speed <= 0.0:
+        raise ConfigError(
+            None,
+            "wind.mean_speed",
+            "the Davenport spectrum needs a mean speed > 0 m/s for a gust",
+            "set mean_speed > 0 or gust_amplitude = 0",
+        )
+    if scenario.n_steps < 2:
+        raise ConfigError(
+            None,
+            "simulation.horizon",
+            f"need at least 2 steps, got {scenario.n_steps}",
+            "lengthen the horizon",
+        )
+    disc, Lp, Lq = _plan_filter(float(scenario.mean_speed), wind_params, float(scenario.dt))
+    fixed = None
+    if scenario.gust_scaling != "realization":
+        est = expected_gust_amplitude(
+            scenario.mean_speed, wind_params.L_u, wind_params.kappa, scenario.n_steps, scenario.dt
+        )
+        fixed = scenario.gust_amplitude / est.mean
+    return GustPlan(
+        filter=disc,
+        Lp=Lp,
+        Lq=Lq,
+        mean_speed=float(scenario.mean_speed),
+        amplitude=float(scenario.gust_amplitude),
+        fixed_scale=fixed,
+        k_T=wind_params.k_T if k_T is None else float(k_T),
+    )
 
 
 def realize(
