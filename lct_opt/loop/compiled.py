@@ -14,6 +14,7 @@ import subprocess
 import tempfile
 import warnings
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 import casadi as ca
@@ -169,6 +170,115 @@ def _compile(funcs: list[ca.Function], so: Path, cc: str) -> None:
         if proc.returncode != 0:
             raise RuntimeError(f"compiling the simulator failed:\n{proc.stderr[-2000:]}")
         os.replace(tmp_so, so)  # atomic: concurrent processes never see half a file
+
+
+# ------------------------------------------------------- hand-written C (batched kernels)
+
+VECTOR_CFLAGS = ("-O2", "-ftree-vectorize", "-fvect-cost-model=dynamic", "-fno-trapping-math")
+"""Extra flags of the batched kernels (:func:`compile_source`): loop vectorisation, with the
+cost model that takes a loop over 4 lanes, and if-conversion of the step's selects (which
+``-fno-trapping-math`` allows; it changes no result). Still no contraction and no
+reassociation (``-ffp-contract=off`` is added explicitly), so every lane computes, operation
+by operation, what its C source says."""
+
+
+def vector_isa_flags() -> tuple[str, ...]:
+    """``("-mavx2",)`` when this CPU has AVX2 (4 doubles per vector), else nothing (SSE2).
+
+    AVX2 does not imply FMA: no multiply-add is fused either way.
+    """
+    try:
+        text = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return ()
+    flags = next((ln for ln in text.splitlines() if ln.startswith("flags")), "")
+    return ("-mavx2",) if " avx2" in flags else ()
+
+
+@dataclass(frozen=True)
+class CompiledSource:
+    """A shared object compiled from C source by :func:`compile_source`.
+
+    Attributes
+    ----------
+    so : Path
+        The shared object.
+    source : Path
+        The C source it was built from (kept beside it, for reading and for the report's
+        line numbers).
+    vector_report : str
+        gcc's ``-fopt-info-vec-optimized`` report of the build ("" if none was written).
+    """
+
+    so: Path
+    source: Path
+    vector_report: str
+
+
+def compile_source(key: str, source: Callable[[], str]) -> CompiledSource | None:
+    """Compile C source to a cached shared object with the vectorising flags.
+
+    Parameters
+    ----------
+    key : str
+        Identity of the source (what generates it, and its sizes); the cache file name.
+    source : callable
+        Makes the C text; called only when the cache misses.
+
+    Returns
+    -------
+    CompiledSource or None
+        None when no C compiler is found (the caller falls back to its reference path).
+
+    Notes
+    -----
+    A compiler that refuses the vectorising flags (one that is not gcc) builds with
+    :data:`CFLAGS` and ``-ffp-contract=off`` alone: the scalar fallback, the same numbers.
+    """
+    flags = (*CFLAGS, *VECTOR_CFLAGS, "-ffp-contract=off", *vector_isa_flags())
+    digest = hashlib.sha256(f"{key}|{flags}".encode()).hexdigest()[:24]
+    so = cache_dir() / f"lct_src_{digest}.so"
+    src, report = so.with_suffix(".c"), so.with_suffix(".vec.txt")
+    if not so.exists():
+        cc = find_compiler()
+        if cc is None:
+            return None
+        text = source()
+        try:
+            _compile_text(text, so, src, report, cc, flags, vector_report=True)
+        except RuntimeError:
+            _compile_text(text, so, src, report, cc, (*CFLAGS, "-ffp-contract=off"))
+    text = report.read_text() if report.exists() else ""
+    return CompiledSource(so, src, text)
+
+
+def _compile_text(
+    text: str,
+    so: Path,
+    src: Path,
+    report: Path,
+    cc: str,
+    flags: tuple[str, ...],
+    vector_report: bool = False,
+) -> None:
+    so.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=so.parent) as tmp:
+        cwd = Path(tmp)
+        (cwd / "lct_src.c").write_text(text)
+        tmp_so, tmp_rep = cwd / "out.so", cwd / "vec.txt"
+        info = [f"-fopt-info-vec-optimized={tmp_rep}"] if vector_report else []
+        proc = subprocess.run(
+            [cc, *flags, *info, "lct_src.c", "-o", str(tmp_so), "-lm"],
+            cwd=cwd,
+            capture_output=True,
+            text=True,
+        )
+        if proc.returncode != 0:
+            raise RuntimeError(f"compiling a batched kernel failed:\n{proc.stderr[-2000:]}")
+        if tmp_rep.exists():
+            os.replace(tmp_rep, report)
+        os.replace(cwd / "lct_src.c", src)
+        os.replace(tmp_so, so)  # last: a present .so always has its source and report beside it
 
 
 class Interpreted:
