@@ -46,7 +46,8 @@ def _line(name: str, controller: str, summ: dict, n_runs: int) -> str:
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
-    from lct_opt.loop.runs import simulate
+    from lct_opt.loop.runs import simulate, simulate_reference
+    from lct_opt.loop.simulator import SimOptions
     from lct_opt.model.scenario import list_scenarios, load_scenario
     from lct_opt.report.figures import plot_error_trace
     from lct_opt.tuning.sources import load_gain_ref
@@ -62,7 +63,9 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     out, lines, code = [], [f"seeds {seeds} ({seed_kind})"], EXIT_OK
     for name in names:
         sc = load_scenario(name)
-        res = simulate(setup, sc, model, seeds, args.wind_file)
+        run = simulate_reference if args.reference else simulate
+        opts = SimOptions(keep_traces=bool(args.plot))  # the traces only for the figure
+        res = run(setup, sc, model, seeds, args.wind_file, opts)
         summ = res.summary()
         summ["seed_kind"] = seed_kind
         if lg.file is not None and args.seed is None and sc.name in lg.file.heldout.per_scenario:
@@ -136,5 +139,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="CSV record: t_s,v_mps (m/s) or t_s,torque (N m), replayed instead of a realisation",
     )
     p.add_argument("--plot", default=None, metavar="F.png", help="write the error trace here")
+    p.add_argument(
+        "--reference",
+        action="store_true",
+        help="run the reference implementation (wind by NumPy and SciPy, one compiled call "
+        "per run, scores in NumPy): the same numbers, slower; its wall time covers the "
+        "compiled calls only",
+    )
     add_sampling(p)
     p.set_defaults(func=cmd_simulate)

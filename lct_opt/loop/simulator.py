@@ -1,23 +1,29 @@
-"""The compiled fixed-step closed-loop simulator, batch runs and their typed results.
+"""The compiled fixed-step closed-loop simulator: batch runs, the reference path, gradients.
 
-Owns running the compiled horizon function, divergence detection and the SimResult.
-Must not synthesise controllers or generate wind (it takes the torque sequences).
+Owns running a loop structure on a time grid: the batched kernel (:mod:`lct_opt.loop.batch`,
+judged by :mod:`lct_opt.loop.scoring`), the reference path (one compiled horizon call per
+run, divergence judged in NumPy), the tuning objective's compiled adjoint and the linear
+tracking loop's stability. Must not synthesise controllers or generate wind (it takes the
+torque sequences).
 """
 
 from __future__ import annotations
 
 import hashlib
 import time
-from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
+from lct_opt.loop.batch import BatchKernel
 from lct_opt.loop.compiled import Interpreted, compile_functions
 from lct_opt.loop.horizon import horizon_functions
 from lct_opt.loop.inputs import LoopInputs
+from lct_opt.loop.lanes import LaneTorque
+from lct_opt.loop.result import RunScore, SimOptions, SimResult
+from lct_opt.loop.scoring import assemble, kernel_outputs, window_steps
 from lct_opt.loop.step import block_length, step_expr, step_function
 from lct_opt.loop.structure import CI, MAT_NAMES, Y_NAMES, YI, LoopStructure
 from lct_opt.model.plant import RAD2ARCSEC, RAD2DEG
@@ -36,141 +42,6 @@ def _source_hash() -> str:
     return h.hexdigest()[:16]
 
 
-@dataclass(frozen=True)
-class SimOptions:
-    """Options of the simulator.
-
-    Attributes
-    ----------
-    divergence_bound_deg : float
-        A run whose |e| exceeds this is diverged, deg.
-    compile : bool
-        Compile with gcc (cached); False forces the interpreted Function.
-    keep_traces : bool
-        Keep the full traces in the result (False keeps only the scores).
-    """
-
-    divergence_bound_deg: float = 30.0
-    compile: bool = True
-    keep_traces: bool = True
-
-    def __post_init__(self) -> None:
-        if self.divergence_bound_deg <= 0:
-            raise ValueError("divergence_bound_deg must be > 0 deg")
-
-
-@dataclass(frozen=True)
-class RunScore:
-    """Scores of one run over the scoring window.
-
-    Attributes
-    ----------
-    rms_arcsec, mean_arcsec, max_abs_arcsec : float
-        RMS, mean and max |e| over the window, arcsec (NaN when diverged).
-    diverged : bool
-    t_diverged : float or None
-        When the run left its bounds, s.
-    reason : str
-        Why it diverged ("" when it did not).
-    t_switch : float or None
-        First time fine tracking was active, s.
-    sat_fraction : float
-        Fraction of the window with the command saturated.
-    peak_u : float
-        Max |u_c| over the window, V.
-    """
-
-    rms_arcsec: float
-    mean_arcsec: float
-    max_abs_arcsec: float
-    diverged: bool
-    t_diverged: float | None
-    reason: str
-    t_switch: float | None
-    sat_fraction: float
-    peak_u: float
-
-
-@dataclass(frozen=True)
-class SimResult:
-    """A batch of closed-loop runs on one time grid.
-
-    Attributes
-    ----------
-    t : ndarray, (N,)
-        Time grid t_k = k dt, s; values are those at t_k, inputs are held over [t_k, t_k+dt).
-    theta_A_deg, e_arcsec, u_c, T_d, sat, fine : ndarray, (n_runs, N)
-        Pointing angle (deg), error r - theta_A (arcsec), command (V), wind torque (N m),
-        saturation flag, fine-tracking weight. Empty arrays when traces were not kept.
-    signals : dict
-        Other traces (``d_hat``, ``T_do`` in N m; ``u_d``, ``u_b`` in V), (n_runs, N).
-    scores : list of RunScore
-    window : tuple of float
-        Scoring window, s.
-    labels : list of str
-        One label per run (scenario and seed).
-    linear_spectral_radius : float
-        Largest |eig| of the discrete fine-tracking loop (no saturation); < 1 is stable.
-        For a batch with per-run inputs, the largest over the runs (each run is scored
-        with its own).
-    wall_s : float
-        Time spent in the compiled function, s.
-    compiled : bool
-    """
-
-    t: np.ndarray
-    theta_A_deg: np.ndarray
-    e_arcsec: np.ndarray
-    u_c: np.ndarray
-    T_d: np.ndarray
-    sat: np.ndarray
-    fine: np.ndarray
-    signals: dict[str, np.ndarray]
-    scores: list[RunScore]
-    window: tuple[float, float]
-    labels: list[str]
-    linear_spectral_radius: float
-    wall_s: float
-    compiled: bool = True
-    meta: dict = field(default_factory=dict)
-
-    @property
-    def rms_arcsec(self) -> np.ndarray:
-        return np.array([s.rms_arcsec for s in self.scores])
-
-    @property
-    def diverged(self) -> np.ndarray:
-        return np.array([s.diverged for s in self.scores])
-
-    def summary(self) -> dict:
-        """JSON-ready summary; per-run lists when there is more than one run."""
-
-        def agg(vals: list[float]) -> float | None:
-            arr = np.array(vals, dtype=float)
-            return None if np.any(np.isnan(arr)) else float(np.mean(arr))
-
-        out: dict = {
-            "rms_arcsec": agg([s.rms_arcsec for s in self.scores]),
-            "mean_arcsec": agg([s.mean_arcsec for s in self.scores]),
-            "max_abs_arcsec": agg([s.max_abs_arcsec for s in self.scores]),
-            "diverged": bool(any(s.diverged for s in self.scores)),
-            "wall_s": self.wall_s,
-            "compiled": self.compiled,
-            "linear_spectral_radius": self.linear_spectral_radius,
-            "window_s": list(self.window),
-        }
-        if any(s.diverged for s in self.scores):
-            first = next(s for s in self.scores if s.diverged)
-            out["t_diverged"] = first.t_diverged
-            out["diverge_reason"] = first.reason
-        out["runs"] = [
-            {"label": lab, **{k: getattr(s, k) for k in RunScore.__dataclass_fields__}}
-            for lab, s in zip(self.labels, self.scores, strict=True)
-        ]
-        out.update(self.meta)
-        return out
-
-
 @lru_cache(maxsize=32)
 def _functions(structure: LoopStructure, dt: float, n_steps: int, compile: bool):
     M = block_length(n_steps, every=structure.sampling.every)
@@ -180,6 +51,12 @@ def _functions(structure: LoopStructure, dt: float, n_steps: int, compile: bool)
     return compile_functions(
         key, lambda: horizon_functions(structure, dt, n_steps), ["lct_sim", "lct_obj"]
     )
+
+
+@lru_cache(maxsize=32)
+def _batch_kernel(structure: LoopStructure, dt: float) -> BatchKernel | None:
+    """The batched kernel of a structure and step (None without a compiler)."""
+    return BatchKernel(structure, dt) if BatchKernel.available(structure, dt) else None
 
 
 @lru_cache(maxsize=32)
@@ -258,18 +135,53 @@ class Simulator:
     n_steps : int
         Horizon in steps.
     options : SimOptions
+    batched : bool
+        Let :meth:`run` use the batched kernel (:mod:`lct_opt.loop.batch`: several runs per
+        compiled call, scored inside); False makes it the reference path
+        (:meth:`run_reference`: one compiled call per run, scored in NumPy). Both give the
+        same numbers; without a compiler, or with ``options.compile`` False, the reference
+        path runs either way.
+
+    Notes
+    -----
+    The horizon functions of the reference path and of the gradient (``lct_sim``,
+    ``lct_obj``) are compiled or loaded when first needed (:meth:`raw`, :meth:`objective`,
+    :meth:`run_reference`); the batched kernel when :meth:`run` first runs.
     """
 
     def __init__(
-        self, structure: LoopStructure, dt: float, n_steps: int, options: SimOptions | None = None
+        self,
+        structure: LoopStructure,
+        dt: float,
+        n_steps: int,
+        options: SimOptions | None = None,
+        batched: bool = True,
     ) -> None:
         self.structure = structure
         self.dt = dt
         self.n_steps = n_steps
         self.options = options or SimOptions()
-        funcs, self.compiled = _functions(structure, dt, n_steps, self.options.compile)
-        self._sim = funcs["lct_sim"]
-        self._obj = funcs["lct_obj"]
+        self.use_batched = batched
+        self._ref: tuple[dict, bool] | None = None
+
+    def _reference(self) -> tuple[dict, bool]:
+        """The horizon functions by name, and whether they are compiled (cached per process)."""
+        if self._ref is None:
+            self._ref = _functions(self.structure, self.dt, self.n_steps, self.options.compile)
+        return self._ref
+
+    @property
+    def _sim(self):
+        return self._reference()[0]["lct_sim"]
+
+    @property
+    def _obj(self):
+        return self._reference()[0]["lct_obj"]
+
+    @property
+    def compiled(self) -> bool:
+        """Whether runs execute compiled code (False: the interpreted CasADi Functions)."""
+        return self._kernel() is not None or self._reference()[1]
 
     @property
     def t(self) -> np.ndarray:
@@ -305,6 +217,24 @@ class Simulator:
         J, dc, dK1 = self._obj(inputs.s0, W, *inputs.args(), self.window_weights(window))
         return float(J.ravel()[0]), dc.ravel(), dK1.ravel()
 
+    @property
+    def batched(self) -> bool:
+        """Whether :meth:`run` uses the batched kernel (else the reference path)."""
+        return self._kernel() is not None
+
+    def _kernel(self) -> BatchKernel | None:
+        if not (self.options.compile and self.use_batched):
+            return None
+        return _batch_kernel(self.structure, self.dt)
+
+    def _per_run(self, inputs: LoopInputs | list[LoopInputs], n_runs: int) -> list[LoopInputs]:
+        per_run = inputs if isinstance(inputs, list) else [inputs] * n_runs
+        if len(per_run) != n_runs:
+            raise ValueError("need one LoopInputs per run")
+        for inp in per_run:
+            inp.check(self.structure)
+        return per_run
+
     def run(
         self,
         inputs: LoopInputs | list[LoopInputs],
@@ -313,6 +243,72 @@ class Simulator:
         labels: list[str] | None = None,
     ) -> SimResult:
         """Run a batch: one row of ``T_d`` per run.
+
+        On the batched kernel (several runs per compiled call, scored inside) when it can be
+        built, else by :meth:`run_reference`; the numbers are the same either way.
+
+        Parameters
+        ----------
+        inputs : LoopInputs or list of LoopInputs
+            The same loop for every run, or one per run; each must fit the structure (its
+            plant matrices ``structure.n_plant`` states, its state ``structure.n_state``).
+        T_d : ndarray, (n_runs, N)
+            Wind torque per run, N m.
+        window : tuple of float
+            Scoring window, s.
+        labels : list of str, optional
+
+        Raises
+        ------
+        ValueError
+            When the batch sizes differ or an input does not fit the structure.
+        """
+        T_d = np.atleast_2d(np.asarray(T_d, dtype=float))
+        if self._kernel() is None:
+            return self.run_reference(inputs, T_d, window, labels)
+        return self.run_lanes(inputs, LaneTorque.from_rows(T_d), window, labels, rows=T_d)
+
+    def run_lanes(
+        self,
+        inputs: LoopInputs | list[LoopInputs],
+        torque: LaneTorque,
+        window: tuple[float, float],
+        labels: list[str] | None = None,
+        rows: np.ndarray | None = None,
+    ) -> SimResult:
+        """:meth:`run` on a torque already in the kernels' lane layout (``rows``: the same
+        torque one row per run, when the caller has it)."""
+        kernel = self._kernel()
+        if kernel is None:
+            T = torque.rows() if rows is None else rows
+            return self.run_reference(inputs, T, window, labels)
+        t0 = time.perf_counter()
+        per_run = self._per_run(inputs, torque.n_runs)
+        steps = window_steps(self.window_weights(window))
+        out = kernel_outputs(kernel, per_run, torque, steps, self.options, rows)
+        kernel_s = time.perf_counter() - t0
+        return assemble(
+            self.structure,
+            self.t,
+            out,
+            per_run,
+            torque,
+            window,
+            labels,
+            self.options,
+            lambda inp: linear_spectral_radius(self.structure, inp, self.dt),
+            kernel_s,
+        )
+
+    def run_reference(
+        self,
+        inputs: LoopInputs | list[LoopInputs],
+        T_d: np.ndarray,
+        window: tuple[float, float],
+        labels: list[str] | None = None,
+    ) -> SimResult:
+        """The reference path of :meth:`run`: one compiled horizon call per run, scored in
+        NumPy (``wall_s`` is the time in the compiled calls only).
 
         Parameters
         ----------
@@ -379,7 +375,7 @@ class Simulator:
             labels=labels or [f"run{i}" for i in range(n_runs)],
             linear_spectral_radius=rho,
             wall_s=wall,
-            compiled=self.compiled,
+            compiled=self._reference()[1],
         )
 
     def _score(
@@ -435,3 +431,13 @@ class Simulator:
             sat_fraction=float(np.mean(sat[wmask])),
             peak_u=float(np.max(np.abs(Y[YI["u_c"]][wmask]))),
         )
+
+
+__all__ = [
+    "RunScore",
+    "SimOptions",
+    "SimResult",
+    "Simulator",
+    "linear_jacobian",
+    "linear_spectral_radius",
+]

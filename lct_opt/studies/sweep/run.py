@@ -278,14 +278,19 @@ def _run_batches(
 
 
 def _warm_up(tasks: Sequence[BatchTask], base: Scenario) -> None:
-    """Compile or load each loop structure once here (workers then load the cached object)."""
+    """Compile or load each loop structure's kernel and the wind's pre-pass once here
+    (workers then load the cached objects)."""
+    from lct_opt.loop.windpass import prepare
+
     done: set[str] = set()
     for t in tasks:
         nk = t.hinf.A.shape[0] if t.hinf is not None else 1
         st = LoopStructure.for_controller(t.controller, nk=nk)
         if st.key not in done:
-            Simulator(st, base.dt, base.n_steps, SIM_OPTIONS)
+            _ = Simulator(st, base.dt, base.n_steps, SIM_OPTIONS).compiled  # builds or loads
             done.add(st.key)
+    if tasks:
+        prepare(base, tasks[0].model.wind)
 
 
 # ---------------------------------------------------------------- results document
