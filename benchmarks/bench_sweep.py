@@ -28,6 +28,11 @@ Run::
     python benchmarks/bench_sweep.py            # table
     python benchmarks/bench_sweep.py --json     # the same numbers as JSON
     python benchmarks/bench_sweep.py --quick    # a smaller grid, one repeat
+    python benchmarks/bench_sweep.py --reference  # also serial on the reference path
+
+With ``--reference`` the serial executor runs the workload a second time on the simulator's
+reference path (``lct_opt.loop.runs.simulate_reference``: the wind by NumPy and SciPy, one
+compiled call per run), the in-repo baseline of the batched path's throughput.
 
 The machine may be shared and noisy: compare the medians, and the ratios more than the times.
 """
@@ -114,11 +119,42 @@ def _sweep_once(ex: Executor, spec: SweepSpec, out: Path, kind: str, workers: in
     return {"wall_s": s.wall_s, "runs": s.runs_computed, "tasks": s.batches, "cpu_s": s.cpu_s}
 
 
+def _print_rows(out: dict) -> None:
+    """One table row per executor timed."""
+    for k in ("serial", "serial-ref", *PARALLEL):
+        if k not in out:
+            continue
+        r = out[k]
+        if "skipped" in r:
+            print(f"{k:9s} skipped: {r['skipped']}")
+            continue
+        eff = f"{100 * r['efficiency']:.0f} %" if "efficiency" in r else "—"
+        noop = f"{1e3 * r['per_task_s']:.2f} ms" if "per_task_s" in r else "—"
+        rt = f"{1e3 * r['round_trip_s']:.2f} ms" if "round_trip_s" in r else "—"
+        pb = f"{1e3 * r['per_batch_overhead_s']:.1f} ms" if "per_batch_overhead_s" in r else "—"
+        print(
+            f"{k:9s} {r['wall_s']:8.2f} {r['runs_per_s']:8.1f} {r['runs_per_s_per_core']:12.1f} "
+            f"{eff:>6s} {r['tasks']:6d} {100 * r['cpu_share']:8.0f}% {noop:>11s} {rt:>11s} "
+            f"{pb:>10s}"
+        )
+
+
+def _use_reference_path(on: bool) -> None:
+    """Make the sweep's in-process worker function the reference path (or the batched one)."""
+    from lct_opt.loop import runs
+    from lct_opt.studies.sweep import batch
+
+    batch.simulate = runs.simulate_reference if on else runs.simulate
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--quick", action="store_true", help="smaller grid, one repeat")
     ap.add_argument("--workers", type=int, default=0, help="parallel workers (0: cores)")
+    ap.add_argument(
+        "--reference", action="store_true", help="also time serial on the reference path"
+    )
     args = ap.parse_args()
     workers = args.workers or (os.cpu_count() or 1)
     repeats = 1 if args.quick else 3
@@ -130,10 +166,10 @@ def main() -> None:
         out["runs_per_sweep"] = spec.n_runs
         model = load_model()
         first_task = make_batches(plan_cells(spec, model), model)[0][0]
-        makers = {
-            "serial": (lambda: Executor(), 1),
-            "local": (lambda: LocalExecutor(workers), workers),
-        }
+        makers = {"serial": (lambda: Executor(), 1)}
+        if args.reference:
+            makers["serial-ref"] = (lambda: Executor(), 1)
+        makers["local"] = (lambda: LocalExecutor(workers), workers)
         makers["dask"] = (lambda: DaskExecutor(workers), workers)
         # The same cluster with the workers' malloc left as Dask's nanny sets it
         # (MALLOC_TRIM_THRESHOLD_), to show what lct_opt.parallel.allocator is for.
@@ -146,6 +182,7 @@ def main() -> None:
             except ImportError as exc:  # MissingExtraError: the dask extra is not installed
                 out[kind] = {"skipped": str(exc)}
                 continue
+            _use_reference_path(kind == "serial-ref")
             try:
                 _sweep_once(ex, spec, tmp / f"warm-{kind}", kind, n)  # imports, shared objects
                 walls, share = [], []
@@ -162,13 +199,16 @@ def main() -> None:
                     runs_per_s_per_core=runs / wall / n,
                     cpu_share=statistics.median(share),
                 )
-                if kind != "serial":
+                if kind not in ("serial", "serial-ref"):
                     out[kind].update(_task_overhead(ex, repeats))
                     out[kind]["per_batch_overhead_s"] = _batch_overhead(ex, first_task, repeats)
             finally:
+                _use_reference_path(False)
                 ex.close()
     out["load_average_1min"] = [load0[0], os.getloadavg()[0]]
     base = out["serial"]["runs_per_s"]
+    if "runs_per_s" in out.get("serial-ref", {}):
+        out["serial_over_reference"] = base / out["serial-ref"]["runs_per_s"]
     for k in PARALLEL:
         if "runs_per_s" in out.get(k, {}):
             out[k]["efficiency"] = out[k]["runs_per_s"] / (workers * base)
@@ -195,20 +235,7 @@ def main() -> None:
         f"{'tasks':>6s} {'CPU share':>9s} {'no-op task':>11s} {'round trip':>11s} "
         f"{'per batch':>10s}"
     )
-    for k in ("serial", *PARALLEL):
-        r = out.get(k, {})
-        if "skipped" in r:
-            print(f"{k:9s} skipped: {r['skipped']}")
-            continue
-        eff = f"{100 * r['efficiency']:.0f} %" if "efficiency" in r else "—"
-        noop = f"{1e3 * r['per_task_s']:.2f} ms" if "per_task_s" in r else "—"
-        rt = f"{1e3 * r['round_trip_s']:.2f} ms" if "round_trip_s" in r else "—"
-        pb = f"{1e3 * r['per_batch_overhead_s']:.1f} ms" if "per_batch_overhead_s" in r else "—"
-        print(
-            f"{k:9s} {r['wall_s']:8.2f} {r['runs_per_s']:8.1f} {r['runs_per_s_per_core']:12.1f} "
-            f"{eff:>6s} {r['tasks']:6d} {100 * r['cpu_share']:8.0f}% {noop:>11s} {rt:>11s} "
-            f"{pb:>10s}"
-        )
+    _print_rows(out)
     b = out["batch"]
     ratio = b["task_over_dask_batch_overhead"]
     print(
@@ -218,6 +245,8 @@ def main() -> None:
         + "; long enough that the overhead is negligible, short enough that a 1000-cell sweep "
         "still makes ~100 tasks to balance over the workers and to checkpoint at."
     )
+    if "serial_over_reference" in out:
+        print(f"serial, batched path / reference path: {out['serial_over_reference']:.2f}x")
     for k in PARALLEL:
         e = out.get(k, {}).get("efficiency")
         if e is not None:
