@@ -53,6 +53,7 @@ _API = {
     "ControllerSetup": "lct_opt.loop.setup",
     "setup_controller": "lct_opt.loop.setup",
     "simulate": "lct_opt.loop.runs",
+    "simulate_reference": "lct_opt.loop.runs",
     "SimOptions": "lct_opt.loop.simulator",
     "SimResult": "lct_opt.loop.simulator",
     "RunScore": "lct_opt.loop.simulator",

@@ -211,7 +211,8 @@ def _scoring(b: _Body, csp: bool, r_index: str) -> list[str]:
     ]
 
 
-def _lane_loop(b: _Body, n_state: int, csp: bool, r_index: str) -> list[str]:
+def _lane_loop(b: _Body, csp: bool, r_index: str) -> list[str]:
+    """One step of every lane: load the state, the step, the scores, store the state."""
     loads = [f"const double s_{j} = S[{j}*LANES+l];" for j in sorted(b.states_read)]
     stores = [f"S[{j}*LANES+l] = {v};" for j, v in enumerate(b.s_next)]
     inner = [
@@ -243,9 +244,9 @@ def kernel_source(structure: LoopStructure, dt: float, lanes: tuple[int, ...]) -
     r_load = f"const double r_ref = P[{sum(_sizes(structure)) + CI['r']}];"
     parts = [_HELPERS]
     for L in lanes:
-        loops = ["if (k % EVERY == 0) {", *_indent(_lane_loop(tick, n_s, structure.csp, r_index))]
+        loops = ["if (k % EVERY == 0) {", *_indent(_lane_loop(tick, structure.csp, r_index))]
         if hold is not None:
-            loops += ["} else {", *_indent(_lane_loop(hold, n_s, structure.csp, r_index))]
+            loops += ["} else {", *_indent(_lane_loop(hold, structure.csp, r_index))]
         loops.append("}")
         pro = [r_load, *tick.prologue, *(hold.prologue if hold is not None else [])]
         parts.append(_function_text(L, every, n_s, n_y, n_sc, pro, loops))
@@ -264,6 +265,7 @@ def _indent(lines: list[str], by: str = "  ") -> list[str]:
 def _function_text(
     L: int, every: int, n_s: int, n_y: int, n_sc: int, pro: list[str], loops: list[str]
 ) -> str:
+    # n_sat and peak_u start at 0, the event steps at -1 (SCORE_NAMES' order)
     init_sc = "for (int q = 0; q < NSC*LANES; ++q) SC[q] = (q / LANES) < 2 ? 0.0 : -1.0;"
     body = [
         f"#define LANES {L}",

@@ -214,3 +214,22 @@ def test_wall_time_covers_the_whole_call(model, scenario):
     assert sum(parts.values()) <= res.wall_s * (1 + 1e-9) <= outside
     summary = res.summary()
     assert summary["wall_s"] == res.wall_s and summary["wall_breakdown_s"] == parts
+
+
+def test_cli_reference_path_gives_the_same_scores(capsys):
+    # `lct-opt simulate --reference` runs the reference path; the scores it prints are the
+    # batched path's to RTOL (the wall times differ, and only the batched one covers the
+    # whole call, with its breakdown).
+    import json
+
+    from lct_opt.cli import main as cli_main
+
+    args = ["simulate", "--controller", "p+lqrdob", "--runs", "5", "--json"]
+    assert cli_main.main(args) == 0
+    got = json.loads(capsys.readouterr().out)
+    assert cli_main.main([*args, "--reference"]) == 0
+    want = json.loads(capsys.readouterr().out)
+    for a, b in zip(got["runs"], want["runs"], strict=True):
+        assert a["rms_arcsec"] == pytest.approx(b["rms_arcsec"], rel=RTOL_RMS, abs=0.0)
+        assert a["t_switch"] == b["t_switch"] and a["diverged"] == b["diverged"]
+    assert set(got["wall_breakdown_s"]) == {"setup", "wind", "kernel", "scoring"}
