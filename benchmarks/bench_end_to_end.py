@@ -34,6 +34,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -232,18 +233,24 @@ def sweep(repeats: int, quick: bool) -> dict:
     return out
 
 
-def _cli_seconds(n: int, reference: bool) -> tuple[float, float]:
+def _child_cpu() -> float:
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
+def _cli_seconds(n: int, reference: bool) -> tuple[float, float, float]:
+    """Process wall time, process CPU time and the reported ``wall_s`` of one command, s."""
     cmd = [sys.executable, "-m", "lct_opt", "simulate", "--controller", CONTROLLER]
     cmd += ["--runs", str(n), "--json"] + (["--reference"] if reference else [])
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), _child_cpu()
     proc = subprocess.run(cmd, capture_output=True, text=True, check=True, env=dict(os.environ))
-    wall = time.perf_counter() - t0
-    return wall, float(json.loads(proc.stdout)["wall_s"])
+    wall, cpu = time.perf_counter() - t0, _child_cpu() - c0
+    return wall, cpu, float(json.loads(proc.stdout)["wall_s"])
 
 
 def cli_marginal(ns: list[int], repeats: int) -> dict:
     """(d): process wall time of ``lct-opt simulate --runs N`` and its fitted slope."""
-    rows: dict[str, dict[int, list[tuple[float, float]]]] = {
+    rows: dict[str, dict[int, list[tuple[float, float, float]]]] = {
         "batched": {n: [] for n in ns},
         "reference": {n: [] for n in ns},
     }
@@ -253,66 +260,73 @@ def cli_marginal(ns: list[int], repeats: int) -> dict:
                 rows[path][n].append(_cli_seconds(n, path == "reference"))
     out: dict = {}
     for path, by_n in rows.items():
-        proc = [statistics.median(w for w, _ in by_n[n]) for n in ns]
-        rep = [statistics.median(s for _, s in by_n[n]) for n in ns]
-        slope, const = np.polyfit(ns, proc, 1)
+        wall, cpu, rep = ([statistics.median(m[i] for m in by_n[n]) for n in ns] for i in range(3))
+        slope, const = np.polyfit(ns, wall, 1)
+        cslope, cconst = np.polyfit(ns, cpu, 1)
         out[path] = {
-            "process_wall_s": dict(zip(ns, proc, strict=True)),
+            "process_wall_s": dict(zip(ns, wall, strict=True)),
+            "process_cpu_s": dict(zip(ns, cpu, strict=True)),
             "reported_wall_s": dict(zip(ns, rep, strict=True)),
             "marginal_s_per_run": float(slope),
             "fixed_s": float(const),
+            "marginal_cpu_s_per_run": float(cslope),
+            "fixed_cpu_s": float(cconst),
         }
-    out["marginal_ratio_reference_over_batched"] = (
-        out["reference"]["marginal_s_per_run"] / out["batched"]["marginal_s_per_run"]
-    )
+    for unit in ("marginal_s_per_run", "marginal_cpu_s_per_run"):
+        out[f"ratio_reference_over_batched_{unit}"] = out["reference"][unit] / out["batched"][unit]
     return out
 
 
 def _fit(xs: list[float], ys: list[float]) -> dict:
-    slope, const = np.polyfit(xs, ys, 1)
+    y = np.asarray(ys)
+    slope, const = np.polyfit(xs, y, 1, w=1.0 / y)
     pred = const + slope * np.asarray(xs)
     resid = float(np.max(np.abs(pred - ys) / np.asarray(ys)))
     return {"constant_s": float(const), "slope_s": float(slope), "max_rel_residual": resid}
 
 
 def scaling(model, repeats: int, quick: bool) -> dict:
-    """(e): batched end-to-end cost against horizon, seeds and sweep cells, with fits."""
+    """(e): batched end-to-end cost against horizon, seeds and sweep cells, with fits.
+
+    Each table's sizes take turns within every repeat (so the machine's load drifts over
+    all of them alike); the lines are fitted to wall and CPU time by least squares on
+    the relative error (weights 1/y), so small and large sizes count alike.
+    """
     base = load_scenario(SCENARIO)
     setup = setup_controller(CONTROLLER, model=model)
     horizons = [10.0, 20.0, 50.0] if quick else [10.0, 20.0, 50.0, 100.0, 200.0]
     seeds_n = [1, 4, 16, 64] if quick else [1, 4, 16, 64, 256, 1024]
     cells_n = [1, 4, 16] if quick else [1, 4, 16, 64]
-    out: dict = {"horizon": {}, "seeds": {}, "cells": {}}
-    for H in horizons:
-        sc = replace(base, horizon=H, window=(H / 2, H))
-        fn = lambda sc=sc: runs.simulate(setup, sc, model, list(range(16)), options=OPTS)  # noqa: E731
-        fn()
-        out["horizon"][H] = interleaved({"run": fn}, repeats)["run"]["wall_s"] / 16
-    for S in seeds_n:
-        fn = lambda S=S: runs.simulate(setup, base, model, list(range(S)), options=OPTS)  # noqa: E731
-        fn()
-        out["seeds"][S] = interleaved({"run": fn}, max(1, repeats // (1 + S // 256)))["run"][
-            "wall_s"
-        ]
-    speeds = np.linspace(6.0, 24.0, 8)
-    amps = np.linspace(1.0, 11.0, 8)
-    winds = [(float(v), float(a)) for v in speeds for a in amps]
-    for C in cells_n:
-        cells = [base.with_wind(v, a) for v, a in winds[:C]]
 
-        def fn(cells=cells) -> None:
-            for i, sc in enumerate(cells):
-                runs.simulate(
-                    setup, sc, model, [4 * i, 4 * i + 1, 4 * i + 2, 4 * i + 3], options=OPTS
-                )
+    def sim(sc: Scenario, seeds: list[int]) -> Callable[[], object]:
+        return lambda: runs.simulate(setup, sc, model, seeds, options=OPTS)
 
-        fn()
-        out["cells"][C] = interleaved({"run": fn}, repeats)["run"]["wall_s"]
-    out["fits"] = {
-        "horizon_per_run_vs_s": _fit(list(out["horizon"]), list(out["horizon"].values())),
-        "seeds_total_vs_seed": _fit(list(out["seeds"]), list(out["seeds"].values())),
-        "cells_total_vs_cell": _fit(list(out["cells"]), list(out["cells"].values())),
+    winds = [(float(v), float(a)) for v in np.linspace(6, 24, 8) for a in np.linspace(1, 11, 8)]
+
+    def cells(C: int) -> Callable[[], object]:
+        scs = [base.with_wind(v, a) for v, a in winds[:C]]
+        fns = [sim(sc, [4 * i + j for j in range(4)]) for i, sc in enumerate(scs)]
+        return lambda: [f() for f in fns]
+
+    tables = {
+        "horizon": {
+            H: sim(replace(base, horizon=H, window=(H / 2, H)), list(range(16))) for H in horizons
+        },
+        "seeds": {S: sim(base, list(range(S))) for S in seeds_n},
+        "cells": {C: cells(C) for C in cells_n},
     }
+    out: dict = {"fits": {}}
+    for name, fns in tables.items():
+        for fn in fns.values():
+            fn()  # warm
+        med = interleaved({str(k): f for k, f in fns.items()}, repeats)
+        per = 16 if name == "horizon" else 1  # the horizon table is per run
+        xs = list(fns)
+        out[name] = {x: {u: v / per for u, v in med[str(x)].items()} for x in xs}
+        out["fits"][name] = {
+            u: _fit([float(x) for x in xs], [out[name][x][u] for x in xs])
+            for u in ("wall_s", "cpu_s")
+        }
     return out
 
 
@@ -336,7 +350,9 @@ def gradient(model, repeats: int) -> dict:
     )
     return {
         "median_s": {k: v["wall_s"] for k, v in med.items()},
+        "median_cpu_s": {k: v["cpu_s"] for k, v in med.items()},
         "gradient_over_sim": med["rms_and_gradient"]["wall_s"] / med["sim_reference"]["wall_s"],
+        "gradient_over_sim_cpu": med["rms_and_gradient"]["cpu_s"] / med["sim_reference"]["cpu_s"],
     }
 
 
@@ -425,40 +441,52 @@ def _report_rest(res: dict) -> list[str]:
         f"against the issue's {t['sweep_reference_runs_per_s_per_core']:g} runs/s: "
         f"{c['batched']['runs_per_s'] / t['sweep_reference_runs_per_s_per_core']:.2f}x",
     ]
-    d = res["cli"]
-    L += ["", "(d) lct-opt simulate --runs N (process wall s; reported wall_s):"]
+    return L + _report_tables(res)
+
+
+def _report_tables(res: dict) -> list[str]:
+    d, L = res["cli"], []
+    L += ["", "(d) lct-opt simulate --runs N: process wall s / cpu s (reported wall_s):"]
     for path in ("batched", "reference"):
+        r = d[path]
         cells = ", ".join(
-            f"N={n}: {w:.2f} ({d[path]['reported_wall_s'][n]:.3f})"
-            for n, w in d[path]["process_wall_s"].items()
+            f"N={n}: {w:.2f}/{r['process_cpu_s'][n]:.2f} ({r['reported_wall_s'][n]:.3f})"
+            for n, w in r["process_wall_s"].items()
         )
         L.append(
-            f"    {path:9s} {cells}; marginal {d[path]['marginal_s_per_run'] * 1e3:.2f} ms/run, "
-            f"fixed {d[path]['fixed_s']:.2f} s"
+            f"    {path:9s} {cells}; marginal {r['marginal_s_per_run'] * 1e3:.2f} ms/run wall, "
+            f"{r['marginal_cpu_s_per_run'] * 1e3:.2f} cpu; fixed {r['fixed_s']:.2f} s wall, "
+            f"{r['fixed_cpu_s']:.2f} cpu"
         )
     L.append(
-        f"    marginal cost, reference / batched: {d['marginal_ratio_reference_over_batched']:.2f}x"
+        "    marginal cost, reference / batched: "
+        f"{d['ratio_reference_over_batched_marginal_s_per_run']:.2f}x wall, "
+        f"{d['ratio_reference_over_batched_marginal_cpu_s_per_run']:.2f}x cpu"
     )
     e = res["scaling"]
-    L += ["", "(e) scaling (batched, end to end, wall):"]
-    L.append(
-        "    horizon (s): "
-        + ", ".join(f"{h:g}: {v * 1e3:.2f} ms/run" for h, v in e["horizon"].items())
-    )
-    L.append("    seeds:       " + ", ".join(f"{s}: {v:.3f} s" for s, v in e["seeds"].items()))
-    L.append("    cells of 4:  " + ", ".join(f"{n}: {v:.3f} s" for n, v in e["cells"].items()))
-    for name, f in e["fits"].items():
-        L.append(
-            f"    fit {name:22s} constant {f['constant_s'] * 1e3:9.3f} ms, slope "
-            f"{f['slope_s'] * 1e3:8.4f} ms, max rel. residual {100 * f['max_rel_residual']:.1f} %"
+    L += ["", "(e) scaling, batched, end to end (wall / cpu):"]
+    units = {"horizon": ("ms per run, 16 runs", 1e3), "seeds": ("s", 1.0), "cells": ("s", 1.0)}
+    heads = {"horizon": "horizon (s)", "seeds": "seeds (20 s)", "cells": "cells of 4 seeds"}
+    for name, (unit, f) in units.items():
+        cells = ", ".join(
+            f"{x:g}: {v['wall_s'] * f:.3f}/{v['cpu_s'] * f:.3f}" for x, v in e[name].items()
         )
+        L.append(f"    {heads[name]:17s} [{unit}] {cells}")
+    per = {"horizon": "simulated s", "seeds": "seed", "cells": "cell"}
+    for name, fits in e["fits"].items():
+        for u, fit in fits.items():
+            L.append(
+                f"    fit {name:8s} {u[:-2]:4s} constant {fit['constant_s'] * 1e3:9.3f} ms, "
+                f"slope {fit['slope_s'] * 1e3:8.4f} ms per {per[name]}, "
+                f"max rel. residual {100 * fit['max_rel_residual']:.1f} %"
+            )
     g = res["gradient"]
     L += [
         "",
         "(f) RMS + gradient (compiled adjoint) / one simulation (reference lct_sim): "
-        f"{g['gradient_over_sim']:.2f}x ("
+        f"{g['gradient_over_sim']:.2f}x wall, {g['gradient_over_sim_cpu']:.2f}x cpu ("
         + ", ".join(f"{k} {v * 1e3:.2f} ms" for k, v in g["median_s"].items())
-        + ")",
+        + " wall)",
     ]
     return L
 

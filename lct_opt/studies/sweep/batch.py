@@ -33,7 +33,13 @@ the scores, scheduling, the round trip). The local process pool: 0.1 ms and 1.3 
 is 35 to 170 times longer than the Dask overhead (1-3 % lost at worst), while a 1000-cell sweep
 still makes about 130 tasks to share out over the workers and to checkpoint at (the cache is
 written as each task returns). Bigger tasks would save under 2 %; smaller ones would lose
-more to Dask and balance no better."""
+more to Dask and balance no better.
+
+Those costs are the reference path's. The batched path (:mod:`lct_opt.loop.batch`, the wind
+realised in compiled code) makes a run about 4 to 5 times cheaper in this sweep
+(``benchmarks/bench_end_to_end.py``, part c), so a task of 64 runs is now 35/4.7 to 170/4.7
+times the Dask overhead: still small, but the case for larger tasks is worth re-measuring
+with ``benchmarks/bench_sweep.py``."""
 
 MIN_TASKS_PER_WORKER = 4
 """Small sweeps get smaller tasks, so that every worker has at least this many (balance)."""
