@@ -37,8 +37,8 @@ more to Dask and balance no better.
 
 Those costs are the reference path's. The batched path (:mod:`lct_opt.loop.batch`, the wind
 realised in compiled code) makes a run about 4 to 5 times cheaper in this sweep
-(``benchmarks/bench_end_to_end.py``, part c), so a task of 64 runs is now 35/4.7 to 170/4.7
-times the Dask overhead: still small, but the case for larger tasks is worth re-measuring
+(``benchmarks/bench_end_to_end.py``, part c), so a task of 64 runs is now about 7 to 36
+times the Dask overhead (3 to 14 % lost): the case for larger tasks is worth re-measuring
 with ``benchmarks/bench_sweep.py``."""
 
 MIN_TASKS_PER_WORKER = 4
