@@ -131,6 +131,9 @@ class Provenance:
     package_version : str
     optimizer : Mapping
         Method, objective, tuned names, evaluations, stages and the seed actually used.
+    constraints : Mapping
+        The hard-constraint report of a constrained tuning (the spec, the plant ensemble and
+        how each constraint holds; :mod:`lct_opt.tuning.constraint_report`); empty otherwise.
     """
 
     model_hash: str
@@ -143,6 +146,7 @@ class Provenance:
     spec_file: str = ""
     package_version: str = ""
     optimizer: Mapping[str, Any] = field(default_factory=dict)
+    constraints: Mapping[str, Any] = field(default_factory=dict)
 
     @classmethod
     def of(cls, model: ModelData, **kw: Any) -> Provenance:
@@ -158,7 +162,9 @@ class Provenance:
         )
 
     def to_dict(self) -> dict[str, Any]:
+        extra = {"constraints": dict(self.constraints)} if self.constraints else {}
         return {
+            **extra,
             "model_hash": self.model_hash,
             "base_model_hash": self.base_model_hash,
             "calibration_hash": self.calibration_hash,

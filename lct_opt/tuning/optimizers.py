@@ -21,7 +21,8 @@ import numpy as np
 from lct_opt.controllers.gains import GainSet
 from lct_opt.controllers.parameters import MOVES_SWITCH, TUNABLE
 from lct_opt.tuning.checkpoint import Checkpoint
-from lct_opt.tuning.objective import TuningObjective
+from lct_opt.tuning.constraint_report import ConstraintReport, InfeasibleError
+from lct_opt.tuning.objective import INFEASIBLE_COST, TuningObjective, candidate_record
 from lct_opt.tuning.spec import MODEL_OBJECTIVES, TuningSpec
 
 ProgressFn = Callable[[dict], None]
@@ -48,6 +49,16 @@ class TuneResult:
     stages : list of dict
         What each stage did.
     wall_s : float
+    hinf : StateSpaceController or None
+        The H-inf controller of the tuned set (re-synthesised when weights are co-tuned;
+        None: the base one).
+    cotuned : dict
+        The co-tuned weights, the H-inf gain below 1 rad/s beside K_p, and the synthesis
+        statistics (empty without co-tuning).
+    constraints : ConstraintReport or None
+        The refined hard constraints of the tuned set (specs with ``[constraints]``).
+    constraint_provenance : dict
+        The constraint spec and the ensemble drawn (empty without constraints).
     """
 
     gains: GainSet
@@ -63,6 +74,10 @@ class TuneResult:
     n_grads: int
     stages: list[dict] = field(default_factory=list)
     wall_s: float = 0.0
+    hinf: Any = None
+    cotuned: dict = field(default_factory=dict)
+    constraints: ConstraintReport | None = None
+    constraint_provenance: dict = field(default_factory=dict)
 
     @staticmethod
     def _mean(d: dict[str, list[float]], worst: bool = False) -> float:
@@ -403,13 +418,16 @@ def tune(
     if not resume:
         ck.clear()
     state = ck.load() if resume else None
-    x_best, stages = _search(obj, ck, state, progress)
-    gains = obj.gains(x_best)
+    x_best, stages, fallbacks = _search(obj, ck, state, progress)
+    x_best, report = _final_point(obj, [x_best, *fallbacks])
+    cand = obj.candidate(x_best)
+    K = obj.hinf_for(cand) if obj.synth is not None else None
+    gains = cand.gains
     base = obj.base
     names = [sc.name for sc in obj.scenarios]
-    tr, ftr = _per_seed(obj, gains, names)
+    tr, ftr = _per_seed(obj, gains, names, K)
     btr, fb = _per_seed(obj, base, names)
-    ho, _ = _per_seed(heldout, gains, names)
+    ho, _ = _per_seed(heldout, gains, names, K)
     bho, _ = _per_seed(heldout, base, names)
     ck.clear()
     return TuneResult(
@@ -426,6 +444,49 @@ def tune(
         obj.n_grads,
         stages,
         time.perf_counter() - t0,
+        hinf=K,
+        cotuned=candidate_record(obj, x_best),
+        constraints=report,
+        constraint_provenance=obj.constraints.provenance() if obj.constraints else {},
+    )
+
+
+def _final_point(
+    obj: TuningObjective, points: list[np.ndarray]
+) -> tuple[np.ndarray, ConstraintReport | None]:
+    """The first of ``points`` whose refined constraints hold (and whose synthesis succeeds).
+
+    Raises
+    ------
+    InfeasibleError
+        When none does: the message names the violated constraints at the least violating
+        point.
+    """
+    if obj.constraints is None and obj.synth is None:
+        return points[0], None
+    reports = []
+    for u in points:
+        if obj.constraints is None:  # co-tuned weights only: the synthesis must succeed
+            if obj.evaluate(u).value < INFEASIBLE_COST:
+                return u, None
+            continue
+        rep = obj.constraint_report(u, refined=True)
+        if rep is not None and rep.feasible:
+            return u, rep
+        reports.append(rep)
+    spec = obj.spec
+    where = f" of {spec.path.name}" if spec.path is not None else ""
+    if not reports:
+        raise InfeasibleError(
+            f"no feasible point: the H-inf synthesis failed at every candidate{where}"
+        )
+    worst = min((r for r in reports if r is not None), key=lambda r: r.violation)
+    raise InfeasibleError(
+        f"no feasible point satisfies the hard constraints{where} after "
+        f"{obj.n_evals} evaluations; the least violating candidate has "
+        f"{worst.failure_text()}. Relax the bound, widen the parameter bounds, or raise "
+        "global_evals",
+        worst,
     )
 
 
@@ -434,9 +495,10 @@ def _search(
     ck: Checkpoint,
     state: dict[str, Any] | None,
     progress: ProgressFn | None,
-) -> tuple[np.ndarray, list[dict]]:
+) -> tuple[np.ndarray, list[dict], list[np.ndarray]]:
     """The spec's stages from the start point (or from ``state``, a checkpoint taken after the
-    global stage): the best unit-box point by the exact objective, and what each stage did."""
+    global stage): the best unit-box point by the exact objective, what each stage did, and
+    the fall-back points (the global stage's best, the start) in order of preference."""
     spec = obj.spec
     method = spec.optimizer.method
     x0 = obj.start()
@@ -453,7 +515,9 @@ def _search(
         if fg < f_best:
             x_best, f_best = xg, fg
         ck.save({"stage": "polish", "best_x": x_best, "best_f": f_best, "stages": stages})
-    if method in ("two-stage", "ipopt") and spec.objective in MODEL_OBJECTIVES:
+    fallbacks = [x_best, x0]
+    polish_model = spec.objective == "stationary" and spec.polishes_stationary
+    if method in ("two-stage", "ipopt") and spec.objective in MODEL_OBJECTIVES and not polish_model:
         stages.append(
             {
                 "stage": "ipopt",
@@ -462,20 +526,25 @@ def _search(
             }
         )
     elif method in ("two-stage", "ipopt"):
-        xp, info = _polish_ipopt(obj, spec, x_best, progress)
+        if obj.constraints is not None or polish_model or obj.synth is not None:
+            from lct_opt.tuning.constrained_polish import polish_constrained
+
+            xp, info = polish_constrained(obj, spec, x_best, progress)
+        else:
+            xp, info = _polish_ipopt(obj, spec, x_best, progress)
         fp = obj.evaluate(xp).value
         info["exact_objective"] = fp
         info["kept"] = bool(fp < f_best)
         stages.append(info)
         if fp < f_best:
             x_best = xp
-    return x_best, stages
+    return x_best, stages, [x for x in fallbacks if x is not x_best]
 
 
 def _per_seed(
-    o: TuningObjective, g: GainSet, names: list[str]
+    o: TuningObjective, g: GainSet, names: list[str], hinf=None
 ) -> tuple[dict[str, list[float]], float]:
-    """Simulated RMS of gain set ``g`` on ``o``'s seeds, per scenario of ``names`` (arcsec),
-    and ``o``'s objective value for it."""
-    ev = o.evaluate_gains(g, simulated=True)
+    """Simulated RMS of gain set ``g`` (with ``hinf``, else the base H-inf controller) on
+    ``o``'s seeds, per scenario of ``names`` (arcsec), and ``o``'s objective value for it."""
+    ev = o.evaluate_gains(g, simulated=True, hinf=hinf)
     return {n: [float(v) for v in ev.per_seed[i]] for i, n in enumerate(names)}, ev.value

@@ -116,7 +116,7 @@ def tuned_gain_set(
         model=model,
         scenarios=res.scenarios,
         dt=obj.scenarios[0].dt,
-        feedback=obj.setup.hinf,
+        feedback=res.hinf if res.hinf is not None else obj.setup.hinf,
         train=_scores(spec.train_seeds, res.train_rms),
         heldout=_scores(spec.heldout_seeds, res.heldout_rms),
         baseline_gains=base,
@@ -135,8 +135,17 @@ def tuned_gain_set(
             "stages": res.stages,
             "smooth_eps_deg": spec.optimizer.smooth_eps,
             "seed": spec.optimizer.seed,
+            **({"cotuned_hinf": res.cotuned} if res.cotuned else {}),
         },
+        constraints=_constraint_record(res),
     )
+
+
+def _constraint_record(res: TuneResult) -> dict:
+    """What the gain set's provenance records of the hard constraints (empty without)."""
+    if res.constraints is None:
+        return {}
+    return {**res.constraint_provenance, "report": res.constraints.to_dict()}
 
 
 def tune(

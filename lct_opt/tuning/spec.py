@@ -9,10 +9,23 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from lct_opt.controllers.catalog import CONTROLLER_NAMES
+from lct_opt.controllers.catalog import CONTROLLER_NAMES, Controller
 from lct_opt.controllers.parameters import POSITIVE, TUNABLE, UNITS
 from lct_opt.io import resources
 from lct_opt.io.toml import Fields, file_sha256, load_toml
+from lct_opt.tuning.constraint_spec import (
+    ConstraintsSpec,
+    ParetoSpec,
+    read_constraints,
+    read_pareto,
+)
+from lct_opt.tuning.hinf_cotune import (
+    WEIGHT_NAMES,
+    WEIGHT_UNITS,
+    HinfSpec,
+    check_weight_bounds,
+    read_hinf,
+)
 
 DEFAULT_SPEC_FILE = resources.data_file("tuning", "dob_cpc")
 OBJECTIVES = ("mean", "worst", "stationary", "robust-mean", "robust-p90")
@@ -30,7 +43,8 @@ class ParamSpec:
     Attributes
     ----------
     name : str
-        A :data:`lct_opt.controllers.parameters.TUNABLE` name.
+        A :data:`lct_opt.controllers.parameters.TUNABLE` name, or an H-inf weight quantity of
+        :data:`lct_opt.tuning.hinf_cotune.WEIGHT_NAMES`.
     lower, upper : float
         Bounds, in the parameter's unit (:data:`lct_opt.controllers.parameters.UNITS`).
     scale : str
@@ -95,6 +109,10 @@ class OptimizerSpec:
         destabilise the loop for high-gain sets, so "exact" is the default.
     seed : int
         Seed of the global optimiser.
+    polish_stationary : bool
+        Let IPOPT polish the ``stationary`` objective with its exact gradient (adjoint
+        Lyapunov equations). Always on for a spec with ``[constraints]``; off by default
+        otherwise, where the global stage's best is kept.
     """
 
     method: str = "two-stage"
@@ -107,6 +125,7 @@ class OptimizerSpec:
     smooth_rel: float = 0.25
     polish_switch: str = "exact"
     seed: int = 1
+    polish_stationary: bool = False
 
 
 @dataclass(frozen=True)
@@ -186,6 +205,13 @@ class TuningSpec:
     path : Path or None
     hash : str
         SHA-256 of the spec file.
+    constraints : ConstraintsSpec or None
+        Hard robustness constraints (``[constraints]`` table), see
+        :mod:`lct_opt.tuning.constraint_spec`.
+    hinf : HinfSpec or None
+        Synthesis of co-tuned H-inf weights (``[hinf]`` table; needed when weights are tuned).
+    pareto : ParetoSpec or None
+        The points of ``lct-opt tune --pareto`` (``[pareto]`` table).
     """
 
     controller: str
@@ -199,10 +225,23 @@ class TuningSpec:
     robust_spec: Path | None = None
     path: Path | None = None
     hash: str = ""
+    constraints: ConstraintsSpec | None = None
+    hinf: HinfSpec | None = None
+    pareto: ParetoSpec | None = None
 
     @property
     def names(self) -> tuple[str, ...]:
         return tuple(p.name for p in self.params)
+
+    @property
+    def weight_names(self) -> tuple[str, ...]:
+        """The tuned H-inf weight quantities (empty without co-tuning)."""
+        return tuple(n for n in self.names if n in WEIGHT_NAMES)
+
+    @property
+    def polishes_stationary(self) -> bool:
+        """IPOPT polishes the stationary objective (``[constraints]`` or the option)."""
+        return self.constraints is not None or self.optimizer.polish_stationary
 
 
 def _seeds(tab: Fields, key: str, default: tuple[int, ...]) -> tuple[int, ...]:
@@ -262,8 +301,11 @@ def load_tuning_spec(path: str | Path | None = None) -> TuningSpec:
     opt = _read_optimizer(root)
     penalties = _read_penalties(root)
     smp = read_sampling(root)
+    constraints = read_constraints(root, p.parent)
+    hinf = read_hinf(root, p.parent)
+    pareto = read_pareto(root)
     root.reject_unknown()
-    return TuningSpec(
+    spec = TuningSpec(
         tune.controller,
         params,
         tune.objective,
@@ -275,7 +317,38 @@ def load_tuning_spec(path: str | Path | None = None) -> TuningSpec:
         tune.robust_spec,
         p,
         file_sha256(p),
+        constraints,
+        hinf,
+        pareto,
     )
+    _check_combination(root, spec)
+    return spec
+
+
+def _check_combination(root: Fields, spec: TuningSpec) -> None:
+    """What the tables allow only together: weights need an H-inf controller and ``[hinf]``;
+    constraints and the encoder objective need ideal sampling and a linear-loop objective."""
+    if spec.weight_names and not Controller(spec.controller).uses_hinf:
+        raise root.error(
+            "params",
+            f"{spec.controller} has no H-inf controller to re-synthesise",
+            "tune gains only",
+        )
+    if spec.weight_names and spec.hinf is None:
+        raise root.error("hinf", "missing table: weights are tuned", "add an [hinf] table")
+    c = spec.constraints
+    if c is not None and spec.sampling != SamplingSpec():
+        raise root.error(
+            "constraints",
+            "the constraints are evaluated on the linear loop at the plant step",
+            "remove the [sampling] table or the [constraints] table",
+        )
+    if c is not None and c.encoder_in_objective and spec.objective != "stationary":
+        raise root.error(
+            "constraints.encoder.in_objective",
+            f"the quantisation noise joins the stationary objective, not {spec.objective!r}",
+            'use objective = "stationary"',
+        )
 
 
 @dataclass(frozen=True)
@@ -317,8 +390,13 @@ def _read_params(root: Fields) -> tuple[ParamSpec, ...]:
     ptab = root.table("params")
     params = []
     for name in ptab.data:
+        if name in WEIGHT_NAMES:
+            params.append(_read_weight_param(ptab.table(name), name))
+            continue
         if name not in TUNABLE:
-            raise ptab.error(name, "unknown parameter", f"use one of {', '.join(TUNABLE)}")
+            raise ptab.error(
+                name, "unknown parameter", f"use one of {', '.join(TUNABLE + WEIGHT_NAMES)}"
+            )
         params.append(_read_param(ptab.table(name), name))
     ptab.reject_unknown()
     if not params:
@@ -350,6 +428,20 @@ def _read_param(t: Fields, name: str) -> ParamSpec:
     return ParamSpec(name, lo, hi, scale)
 
 
+def _read_weight_param(t: Fields, name: str) -> ParamSpec:
+    """One ``[params.W*]`` table: an H-inf weight quantity, bounds in its unit."""
+    scale = t.string("scale", "log", ("log", "linear"))
+    lo = t.number("lower", positive=True, unit=WEIGHT_UNITS[name])
+    hi = t.number("upper", positive=True, unit=WEIGHT_UNITS[name])
+    if hi <= lo:
+        raise t.error("upper", f"bounds reversed or empty: {lo}, {hi}", "make lower < upper")
+    why = check_weight_bounds(name, lo, hi)
+    if why:
+        raise t.error("lower", why, "narrow the bounds")
+    t.reject_unknown()
+    return ParamSpec(name, lo, hi, scale)
+
+
 def _read_optimizer(root: Fields) -> OptimizerSpec:
     """The optional ``[optimizer]`` table (defaults of :class:`OptimizerSpec`)."""
     otab = root.table("optimizer", required=False)
@@ -364,6 +456,7 @@ def _read_optimizer(root: Fields) -> OptimizerSpec:
         smooth_rel=otab.number("smooth_rel", 0.25, positive=True),
         polish_switch=otab.string("polish_switch", "exact", ("exact", "smooth")),
         seed=otab.integer("seed", 1),
+        polish_stationary=otab.boolean("polish_stationary", False),
     )
     otab.reject_unknown()
     return opt
