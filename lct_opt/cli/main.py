@@ -17,6 +17,7 @@ from lct_opt.cli import (
     analyze,
     calibrate,
     compare,
+    constraint_cost,
     embedded,
     export,
     export_fmu,
@@ -44,6 +45,7 @@ COMMANDS = (
     export_fmu,
     embedded,
     analyze,
+    constraint_cost,
     sweep,
 )
 """The command modules, in the order ``lct-opt --help`` lists them."""

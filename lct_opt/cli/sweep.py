@@ -70,7 +70,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
                 file=sys.stderr,
             )
             return 130
-    files = write_report(out)
+    files = write_report(out, args.pareto)
     s = res.stats
     summary = {
         "results": str(res.results_file),
@@ -103,7 +103,7 @@ def cmd_report(args: argparse.Namespace) -> int:
     """Re-render a sweep's report from its saved results.json."""
     from lct_opt.report.sweep.page import write_report
 
-    files = write_report(args.dir)
+    files = write_report(args.dir, args.pareto)
     if getattr(args, "json", False):
         print(json.dumps({"report": str(files.html), "headline": list(files.headline)}))
     else:
@@ -144,9 +144,21 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "Dask, whose nanny sets MALLOC_TRIM_THRESHOLD_; see lct_opt.parallel.allocator)",
     )
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    _pareto_option(p)
     p.set_defaults(func=cmd_sweep)
 
     p = subparsers.add_parser("report", help="re-render a sweep's report from its results.json")
     p.add_argument("dir", help="the sweep's output folder")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    _pareto_option(p)
     p.set_defaults(func=cmd_report)
+
+
+def _pareto_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--pareto",
+        default=None,
+        metavar="DIR",
+        help="show the Pareto fronts of `lct-opt tune --pareto --out DIR` (its pareto.json) "
+        "in the report",
+    )

@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 from lct_opt.cli.common import (
+    EXIT_INFEASIBLE,
     EXIT_INTERRUPTED,
     EXIT_OK,
     add_model_options,
@@ -28,26 +29,78 @@ def _jobs(args: argparse.Namespace):
     return [TuneJob(sc.name, [sc])]
 
 
+def _constraint_lines(summary) -> list[str]:
+    """One line per constrained gain set: its active constraints and nominal margin."""
+    lines = []
+    for gs in summary.gain_sets:
+        rep = gs.provenance.constraints.get("report") if gs.provenance.constraints else None
+        if not rep:
+            continue
+        holds = ", ".join(
+            f"{c['name']} {c['nominal_value']:.4g}"
+            + ("" if c["ensemble_worst"] is None else f" (ensemble {c['ensemble_worst']:.4g})")
+            + f" slack {c['slack']:.3g} {c['unit']}"
+            for c in rep["checks"]
+        )
+        active = ", ".join(rep["active"]) or "none"
+        lines.append(f"{', '.join(gs.scenarios)}: active {active}; {holds}")
+    return lines
+
+
 def _text(summary, files: list[Path]) -> str:
     from lct_opt.report.tuning import summary_markdown
 
+    cons = _constraint_lines(summary)
     return "\n".join(
-        [summary_markdown(summary), "", f"wall time {summary.wall_s:.1f} s; wrote:"]
+        [summary_markdown(summary)]
+        + (["", "hard constraints:"] + [f"  {c}" for c in cons] if cons else [])
+        + ["", f"wall time {summary.wall_s:.1f} s; wrote:"]
         + [f"  {f}" for f in files]
     )
 
 
+def _pareto(args: argparse.Namespace, spec, model, base, out: Path) -> int:
+    """``--pareto``: trace the fronts, write pareto.json, the CSV files and the PNG."""
+    from lct_opt.report.sweep.pareto import PARETO_FIGURE, fig_pareto
+    from lct_opt.tuning.pareto import trace_pareto
+
+    front = trace_pareto(spec, model, base, out, hinf=args.hinf, show_progress=not args.json)
+    png = fig_pareto(front, out / PARETO_FIGURE)
+    files = [out / "pareto.json", png]
+    files += [out / n for n in ("pareto_modulus.csv", "pareto_bits.csv") if (out / n).is_file()]
+    lines = [
+        f"{p.axis} {p.value:g}: "
+        + (
+            f'objective {p.objective:.4g}", held-out {p.heldout:.4g}", modulus margin '
+            f"{p.modulus_margin:.3f}"
+            if p.feasible
+            else f"no feasible point ({p.message})"
+        )
+        for p in front.points
+    ]
+    doc = {"points": [p.to_dict() for p in front.points], "files": [str(f) for f in files]}
+    emit(doc, args.json, "\n".join(lines + ["wrote:"] + [f"  {f}" for f in files]))
+    return EXIT_OK
+
+
 def cmd_tune(args: argparse.Namespace) -> int:
+    import dataclasses
+
     from lct_opt.controllers.gains import load_gains
     from lct_opt.report.tuning import write_summary
+    from lct_opt.tuning.constraint_report import InfeasibleError
     from lct_opt.tuning.run import run_tune_jobs
     from lct_opt.tuning.spec import load_tuning_spec
 
     model = load_model_arg(args)
     spec = load_tuning_spec(args.spec)
+    if args.no_constraints:
+        spec = dataclasses.replace(spec, constraints=None)
     base = load_gains(args.gains)
     out = Path(args.out) if args.out else default_out("gains")
     try:
+        if args.pareto:
+            return _pareto(args, spec, model, base, out)
         summary = run_tune_jobs(
             _jobs(args),
             spec,
@@ -58,6 +111,9 @@ def cmd_tune(args: argparse.Namespace) -> int:
             resume=args.resume,
             show_progress=not args.json,
         )
+    except InfeasibleError as exc:
+        print(f"lct-opt: {exc}", file=sys.stderr)
+        return EXIT_INFEASIBLE
     except KeyboardInterrupt:
         print(
             "lct-opt: interrupted; the optimiser state is checkpointed under "
@@ -120,4 +176,15 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="output folder for the gain sets (default out/gains)",
     )
     p.add_argument("--resume", action="store_true", help="continue from the checkpoint")
+    p.add_argument(
+        "--pareto",
+        action="store_true",
+        help="trace RMS (mean over the nine winds) against the modulus margin and against "
+        "the encoder bits (the spec's [pareto] table); writes pareto.json, CSV and a PNG to --out",
+    )
+    p.add_argument(
+        "--no-constraints",
+        action="store_true",
+        help="drop the spec's [constraints] table (the unconstrained twin of a constrained spec)",
+    )
     p.set_defaults(func=cmd_tune)

@@ -17,6 +17,7 @@ import numpy as np
 
 from lct_opt.controllers.parameters import MOVES_SWITCH
 from lct_opt.io.errors import SynthesisError
+from lct_opt.tuning.constraints import SmoothLayout
 from lct_opt.tuning.optimizers import ProgressFn, _VectorCallback
 from lct_opt.tuning.sensitivity import SMOOTH_PARAMS
 from lct_opt.tuning.spec import TuningSpec
@@ -35,7 +36,7 @@ class _Problem:
     def __init__(self, obj, spec: TuningSpec, x0: np.ndarray, free: np.ndarray, K, progress):
         self.obj, self.spec, self.free, self.K = obj, spec, free, K
         self.x_full = x0.copy()
-        self.layout = None
+        self.layout: SmoothLayout | None = None
         self.budget = spec.optimizer.ipopt_evals
         self.progress = progress
         self.worst = spec.objective == "worst" and len(obj.scenarios) > 1

@@ -406,7 +406,9 @@ class ConstraintSet:
         tight = 0.0 if refined else GRID_TIGHTENING
         checks = []
         for b in self.cspec.bounds:
-            slacks, viol, worst, ens_vals = [], 0.0, -1, []
+            slacks: list[float] = []
+            ens_vals: list[float] = []
+            viol, worst = 0.0, -1
             for p, f in zip(self.plants, figures, strict=True):
                 bound = self._bounded(b, p)
                 if bound is None:

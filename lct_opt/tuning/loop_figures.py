@@ -447,7 +447,9 @@ def noise_variance(
     (float, ndarray or None)
         V (unit of Ce squared) and dV (d,).
     """
-    W = sum(s * np.outer(b, b) for s, b, _ in inputs)
+    W = np.zeros_like(A)
+    for s, b, _ in inputs:
+        W += s * np.outer(b, b)
     P = discrete_lyapunov(A, W)
     V = max(float((Ce @ P @ Ce.T).item()), 0.0)
     if dA is None:

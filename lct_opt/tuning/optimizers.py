@@ -59,6 +59,9 @@ class TuneResult:
         The refined hard constraints of the tuned set (specs with ``[constraints]``).
     constraint_provenance : dict
         The constraint spec and the ensemble drawn (empty without constraints).
+    search_objective : float
+        The spec's own objective at the tuned point, arcsec (for ``stationary`` the exact
+        stationary RMS, with the quantisation noise when the spec adds it).
     """
 
     gains: GainSet
@@ -78,6 +81,7 @@ class TuneResult:
     cotuned: dict = field(default_factory=dict)
     constraints: ConstraintReport | None = None
     constraint_provenance: dict = field(default_factory=dict)
+    search_objective: float = math.nan
 
     @staticmethod
     def _mean(d: dict[str, list[float]], worst: bool = False) -> float:
@@ -448,6 +452,7 @@ def tune(
         cotuned=candidate_record(obj, x_best),
         constraints=report,
         constraint_provenance=obj.constraints.provenance() if obj.constraints else {},
+        search_objective=float(obj.evaluate(x_best).value),
     )
 
 

@@ -125,7 +125,7 @@ def smooth_rows(
     enc = cs.cspec.bound("encoder")
     for k in layout.encoder_plants:
         p = cs.plants[k]
-        b = enc.bound(not p.nominal)  # type: ignore[union-attr]
+        b = float(enc.bound(not p.nominal))  # type: ignore[union-attr,arg-type]
         A, _, Ce = lin.closed_loop(p.plant)
         if not decay_rates(A, cs.dt, k=1)[0][0] > 0:
             rows_g.append(np.array([-1.0]))  # unstable: no stationary noise figure

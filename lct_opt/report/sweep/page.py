@@ -91,13 +91,17 @@ class ReportFiles:
     headline: tuple[str, ...]
 
 
-def write_report(out_dir: str | Path) -> ReportFiles:
+def write_report(out_dir: str | Path, pareto: str | Path | None = None) -> ReportFiles:
     """Render the report of a finished sweep from its saved results; computes nothing new.
 
     Parameters
     ----------
     out_dir : str or Path
         The sweep's output folder (holding ``results.json``; ``run.json`` is optional).
+    pareto : str or Path, optional
+        The Pareto fronts of ``lct-opt tune --pareto`` (its ``pareto.json``, or the folder
+        holding it) to show in a section of their own; a ``pareto.json`` in ``out_dir`` is
+        shown without it.
 
     Returns
     -------
@@ -118,6 +122,11 @@ def write_report(out_dir: str | Path) -> ReportFiles:
         piece = section(s, number)
         if piece:
             body, number = body + piece, number + 1
+    front = _pareto_front(s.out, pareto)
+    if front is not None:
+        from lct_opt.report.sweep.pareto import pareto_section
+
+        body, number = body + pareto_section(front, s.out, number), number + 1
     body += _gain_section(s, number)
     files = [p.name for p in body.figures] + [p.name for p in csvs]
     body += _provenance_section(s, number + 1, files)
@@ -158,6 +167,15 @@ def _read_sweep(out: Path) -> _Sweep:
     V, A, grids = _grids(doc)
     sentences, summary = headline(doc)
     return _Sweep(out, doc, results_sha, _last_run(out), V, A, grids, sentences, summary)
+
+
+def _pareto_front(out: Path, pareto: str | Path | None):
+    """The Pareto fronts to show: the given ones, else a ``pareto.json`` beside the results."""
+    from lct_opt.tuning.pareto import PARETO_FILE, load_front
+
+    if pareto is not None:
+        return load_front(pareto)
+    return load_front(out) if (out / PARETO_FILE).is_file() else None
 
 
 def _last_run(out: Path) -> SweepStats | None:
