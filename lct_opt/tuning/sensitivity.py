@@ -182,13 +182,36 @@ def linearize_controller(setup, model, dt: float, names: Sequence[str]) -> Contr
             (),
             dt,
         )
-    n_full = structure.n_ctrl
+    dAc, dBc, dCc, dDc = _derivatives(setup, model, dt, names, out[4:], idx)
+    return ControllerLinearization(
+        Ac=Jcc[sel],
+        Bc=Jcy[idx, :],
+        Cc=Juc[:, idx],
+        Dc=Juy,
+        dAc=dAc,
+        dBc=dBc,
+        dCc=dCc,
+        dDc=dDc,
+        names=tuple(names),
+        dt=dt,
+    )
+
+
+def _derivatives(
+    setup, model, dt: float, names: Sequence[str], jac: list[np.ndarray], idx: list[int]
+) -> tuple[np.ndarray, ...]:
+    """d(Ac, Bc, Cc, Dc)/d names on the active states ``idx``, stacked per name.
+
+    ``jac`` holds the CasADi Jacobians of vec(Jcc, Jcy, Juc, Juy) with respect to ``c`` and
+    then to vec(K1); Q and R reach the loop through K1 and K_r (their implicit-function
+    derivatives from :func:`lct_opt.controllers.lqr_dob_sensitivity`).
+    """
+    n_full = setup.structure.n_ctrl
     shapes = [(n_full, n_full), (n_full, 3), (1, n_full), (1, 3)]
-    dc = [_unvec(M, s) for M, s in zip(out[4:8], shapes, strict=True)]
-    dk = [_unvec(M, s) for M, s in zip(out[8:12], shapes, strict=True)]
+    dc = [_unvec(M, s) for M, s in zip(jac[:4], shapes, strict=True)]
+    dk = [_unvec(M, s) for M, s in zip(jac[4:8], shapes, strict=True)]
     g = setup.gains
-    riccati = [n for n in names if n in THROUGH_RICCATI]
-    if riccati:
+    if any(n in THROUGH_RICCATI for n in names):
         _, dK1, dKr = lqr_dob_sensitivity(model.plant, g.Q, g.R, dt, g.feedforward_gain)
     per_name = []
     for name in names:
@@ -202,30 +225,12 @@ def linearize_controller(setup, model, dt: float, names: Sequence[str]) -> Contr
             )
         else:
             per_name.append([cc[CI[name]] for cc in dc])
-
-    def stack(k: int, rows: bool, cols: bool) -> np.ndarray:
-        mats = [p[k] for p in per_name]
-        if not mats:
-            base = (Jcc, Jcy, Juc, Juy)[k]
-            r = len(idx) if rows else base.shape[0]
-            cdim = len(idx) if cols else base.shape[1]
-            return np.zeros((0, r, cdim))
-        arr = np.stack(mats)
+    out = []
+    for k, (rows, cols) in enumerate(((True, True), (True, False), (False, True), (False, False))):
+        arr = np.stack([p[k] for p in per_name])
         if rows:
             arr = arr[:, idx, :]
         if cols:
             arr = arr[:, :, idx]
-        return arr
-
-    return ControllerLinearization(
-        Ac=Jcc[sel],
-        Bc=Jcy[idx, :],
-        Cc=Juc[:, idx],
-        Dc=Juy,
-        dAc=stack(0, True, True),
-        dBc=stack(1, True, False),
-        dCc=stack(2, False, True),
-        dDc=stack(3, False, False),
-        names=tuple(names),
-        dt=dt,
-    )
+        out.append(arr)
+    return tuple(out)
