@@ -30,9 +30,20 @@ def _jobs(args: argparse.Namespace):
 
 
 def _constraint_lines(summary) -> list[str]:
-    """One line per constrained gain set: its active constraints and nominal margin."""
+    """Per gain set: its co-tuned weights and H-inf gain against K_p, and how its hard
+    constraints hold (which are active)."""
     lines = []
     for gs in summary.gain_sets:
+        co = gs.provenance.optimizer.get("cotuned_hinf") or {}
+        if co.get("weights"):
+            w = ", ".join(f"{k} {v:.4g}" for k, v in co["weights"].items())
+            g = co.get("hinf_gain_V_per_deg", {})
+            lines.append(
+                f"{', '.join(gs.scenarios)}: weights {w}; H-inf gain "
+                f"{g.get('at_0.1_rad_s', float('nan')):.3g} V/deg at 0.1 rad/s, "
+                f"{g.get('at_1_rad_s', float('nan')):.3g} at 1 rad/s (K_p "
+                f"{co.get('K_p_V_per_deg', float('nan')):g} V/deg)"
+            )
         rep = gs.provenance.constraints.get("report") if gs.provenance.constraints else None
         if not rep:
             continue
@@ -53,7 +64,7 @@ def _text(summary, files: list[Path]) -> str:
     cons = _constraint_lines(summary)
     return "\n".join(
         [summary_markdown(summary)]
-        + (["", "hard constraints:"] + [f"  {c}" for c in cons] if cons else [])
+        + (["", "weights and hard constraints:"] + [f"  {c}" for c in cons] if cons else [])
         + ["", f"wall time {summary.wall_s:.1f} s; wrote:"]
         + [f"  {f}" for f in files]
     )

@@ -69,10 +69,16 @@ class _Problem:
         if self.n >= self.budget:  # budget used: "cannot evaluate", at no cost
             return (np.full(S, np.nan), np.zeros((S, d)), np.full(m, np.nan), np.zeros((m, d)))
         u = self.full(v)
-        F, JF = self.objective(u)
-        G, JG = np.zeros(0), np.zeros((0, len(u)))
-        if self.layout is not None and self.layout.size:
-            G, JG = self.obj.constraint_rows(u, self.layout, hinf=self.K)
+        try:
+            F, JF = self.objective(u)
+            G, JG = np.zeros(0), np.zeros((0, len(u)))
+            if self.layout is not None and self.layout.size:
+                G, JG = self.obj.constraint_rows(u, self.layout, hinf=self.K)
+        except (ValueError, np.linalg.LinAlgError):
+            # a loop on the edge of stability (a Lyapunov series that does not converge, a
+            # singular solve): "cannot evaluate here", as for an unstable loop
+            F, JF = np.full(S, np.nan), np.zeros((S, len(u)))
+            G, JG = np.full(m, np.nan), np.zeros((m, len(u)))
         self.n += 1
         finite = all(np.all(np.isfinite(a)) for a in (F, G, JF[:, self.free], JG[:, self.free]))
         if not finite:
