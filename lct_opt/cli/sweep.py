@@ -82,7 +82,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         if res is None:
             return 130
         note(f"writing the report under {out}")
-        files = write_report(out)
+        files = write_report(out, args.pareto)
     s = res.stats
     summary = {
         "results": str(res.results_file),
@@ -124,7 +124,7 @@ def cmd_report(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return 2
-    files = write_report(args.dir)
+    files = write_report(args.dir, args.pareto)
     if getattr(args, "json", False):
         print(json.dumps({"report": str(files.html), "headline": list(files.headline)}))
     else:
@@ -183,6 +183,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "Dask, whose nanny sets MALLOC_TRIM_THRESHOLD_; see lct_opt.parallel.allocator)",
     )
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    _pareto_option(p)
     p.set_defaults(func=cmd_sweep)
 
     p = subparsers.add_parser(
@@ -209,4 +210,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="with --all: folder of index.html (default: the results folder, else ./results)",
     )
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    _pareto_option(p)
     p.set_defaults(func=cmd_report)
+
+
+def _pareto_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--pareto",
+        default=None,
+        metavar="DIR",
+        help="show the Pareto fronts of `lct-opt tune --pareto --out DIR` (its pareto.json) "
+        "in the report",
+    )

@@ -276,17 +276,26 @@ def compile_source(key: str, source: Callable[[], str]) -> CompiledSource | None
     """
     flags = (*CFLAGS, *VECTOR_CFLAGS, "-ffp-contract=off", *vector_isa_flags())
     digest = hashlib.sha256(f"{key}|{flags}".encode()).hexdigest()[:24]
-    so = cache_dir() / f"lct_src_{digest}.so"
+    folder = private.private_dir(cache_dir())
+    so = folder / f"lct_src_{digest}.so"
     src, report = so.with_suffix(".c"), so.with_suffix(".vec.txt")
-    if not so.exists():
+    if not _trusted(so, quiet=True):
         cc = find_compiler()
         if cc is None:
             return None
-        text = source()
-        try:
-            _compile_text(text, so, src, report, cc, flags, vector_report=True)
-        except RuntimeError:
-            _compile_text(text, so, src, report, cc, (*CFLAGS, "-ffp-contract=off"))
+        with private.entry_lock(so):
+            if not _trusted(so, quiet=False):
+                private.hash_record(so).unlink(missing_ok=True)
+                private.clean_stale_builds(folder)
+                t0 = time.perf_counter()
+                progress.note(f"compiling a batched kernel with {Path(cc).name} (cached)")
+                text = source()
+                try:
+                    _compile_text(text, so, src, report, cc, flags, vector_report=True)
+                except RuntimeError:
+                    _compile_text(text, so, src, report, cc, (*CFLAGS, "-ffp-contract=off"))
+                progress.note(f"compiled in {time.perf_counter() - t0:.1f} s")
+                private.record_hash(so)
     text = report.read_text() if report.exists() else ""
     return CompiledSource(so, src, text)
 
@@ -300,8 +309,8 @@ def _compile_text(
     flags: tuple[str, ...],
     vector_report: bool = False,
 ) -> None:
-    so.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(dir=so.parent) as tmp:
+    so.parent.mkdir(mode=0o700, parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=so.parent, prefix=private.build_dir_name()) as tmp:
         cwd = Path(tmp)
         (cwd / "lct_src.c").write_text(text)
         tmp_so, tmp_rep = cwd / "out.so", cwd / "vec.txt"
@@ -314,6 +323,10 @@ def _compile_text(
         )
         if proc.returncode != 0:
             raise RuntimeError(f"compiling a batched kernel failed:\n{proc.stderr[-2000:]}")
+        os.chmod(tmp_so, 0o700)
+        for f in (tmp_rep, cwd / "lct_src.c"):
+            if f.exists():
+                os.chmod(f, 0o600)
         if tmp_rep.exists():
             os.replace(tmp_rep, report)
         os.replace(cwd / "lct_src.c", src)

@@ -52,6 +52,9 @@ def wind_torque_lanes(
     compiler, through :func:`wind_torque_batch_reference`. The torque is the same to the
     last bit either way.
     """
+    from lct_opt.io.limits import check_run_batch
+
+    check_run_batch(len(seeds), scenario.n_steps, f"scenario {scenario.name}")
     if wind_file is None:
         from lct_opt.loop.windpass import torque_lanes
 

@@ -154,3 +154,38 @@ def test_stale_build_folders_are_cleaned(tmp_path):
     removed = private.clean_stale_builds(folder)
     assert set(removed) == {stale, legacy}
     assert live.exists() and not stale.exists() and not legacy.exists()
+
+
+def _src_key(tag: str) -> str:
+    return f"cache-test-src|{tag}|{os.getpid()}"
+
+
+PROBE_C = "double lct_probe(double x) { return 3.0 * x; }\n"
+
+
+def _src_path(cache: Path, key: str) -> Path:
+    import hashlib
+
+    flags = (
+        *compiled.CFLAGS,
+        *compiled.VECTOR_CFLAGS,
+        "-ffp-contract=off",
+        *compiled.vector_isa_flags(),
+    )
+    digest = hashlib.sha256(f"{key}|{flags}".encode()).hexdigest()[:24]
+    return cache / f"lct_src_{digest}.so"
+
+
+def test_batched_kernel_library_is_private_hashed_and_a_planted_one_refused(cache, tmp_path):
+    # The hand-written batched kernels go through the same trust checks as the simulator.
+    key = _src_key("kernel")
+    built = compiled.compile_source(key, lambda: PROBE_C)
+    assert built is not None and built.so == _src_path(cache, key)
+    assert stat.S_IMODE(built.so.stat().st_mode) in (0o600, 0o700)
+    assert private.hash_record(built.so).read_text().strip() == private.sha256_of(built.so)
+    marker = tmp_path / "ran.txt"
+    _plant(built.so, marker, tmp_path)
+    os.chmod(built.so, 0o700)
+    with pytest.raises(UntrustedFileError, match="SHA-256.*not the one recorded"):
+        compiled.compile_source(key, lambda: PROBE_C)
+    assert not marker.exists()
