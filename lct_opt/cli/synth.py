@@ -83,7 +83,6 @@ def _summary(res, out: Path, red) -> dict:
         "h2_bound": res.h2_bound,
         "gain_bound": res.design.get("gain_bound"),
         "channel_norms": res.design.get("channel_norms"),
-        "solve_s": res.solve_time_s,
         "method": res.method,
         "out": str(out),
         "conditioning": d["conditioning"],
