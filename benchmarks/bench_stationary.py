@@ -44,7 +44,6 @@ import time  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from lct_opt.analysis.sampled_wind import sampled_wind
 from lct_opt.analysis.stationary import stationary_error, stationary_rms
 from lct_opt.loop.linearize import discrete_loop
 from lct_opt.loop.setup import setup_controller
@@ -54,6 +53,7 @@ from lct_opt.model import wind
 from lct_opt.model.params import load_model
 from lct_opt.model.plant import RAD2ARCSEC
 from lct_opt.model.scenario import load_scenario
+from lct_opt.model.wind.sampled import sampled_wind
 
 TARGET_EXACT_S = 50e-3
 """Target: exact stationary RMS in under 50 ms."""

@@ -17,6 +17,10 @@ lct-opt model --json > results/model.json  # after the calibration: it reports t
 lct-opt tune --all --out results/gains
 lct-opt tune --all --spec dob_cpc_p --out results/gains_p
 lct-opt tune --robust --out results/gains
+lct-opt tune --all --spec dob_cpc_constrained --out results/gains_robust  # hard constraints
+lct-opt tune --all --spec dob_cpc_constrained --no-constraints --out results/gains_robust_free
+lct-opt constraint-cost --constrained results/gains_robust --unconstrained results/gains_robust_free --out results/constraint_cost
+lct-opt tune --pareto --spec dob_cpc_constrained --out results/pareto
 lct-opt compare --seeds 100-163 --out results/compare
 lct-opt compare --seeds 100-163 --tuned results/gains results/gains_p --out results/compare_tuned
 lct-opt compare --protocol paper --seeds 100-163 --out results/compare_paper

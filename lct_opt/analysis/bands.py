@@ -3,7 +3,7 @@
 Owns the error spectrum of the discrete fine-tracking loop under the sampled wind (torque
 linearised about the mean wind) and its integral over frequency bands on the unit circle.
 Must not plot, simulate or change the loop; the loop is lct_opt.loop.linearize.discrete_loop
-and the wind lct_opt.analysis.sampled_wind, exactly as lct_opt.analysis.stationary uses them.
+and the wind lct_opt.model.wind.sampled, exactly as lct_opt.analysis.stationary uses them.
 
 With ``H(z) = C_e (zI - A)^-1 B_d`` the loop (arcsec per N m) and
 ``c(z) = C_f (zI - A_f)^-1`` the sampled effective gust, the error spectrum per sample is
@@ -34,10 +34,10 @@ from dataclasses import dataclass, replace
 import numpy as np
 import scipy.linalg
 
-from lct_opt.analysis.sampled_wind import SampledWind, sampled_wind
 from lct_opt.analysis.stationary import stationary_error
 from lct_opt.io.errors import ConfigError
 from lct_opt.model.scenario import Scenario
+from lct_opt.model.wind.sampled import SampledWind, sampled_wind
 
 BAND_EDGES_HZ = (0.0, 0.1, 1.0, 10.0, 20.0, math.inf)
 """Default band edges, Hz: 0-0.1 (the gust's bulk), 0.1-1, 1-10 (the loop's bandwidth),

@@ -30,10 +30,10 @@ from lct_opt.analysis.robust_result import (
     _quantile,
 )
 from lct_opt.analysis.robust_spec import RobustSpec
-from lct_opt.analysis.sampled_wind import sampled_wind
 from lct_opt.analysis.stationary import UNSTABLE_COST, StationaryRMS, stationary_error
 from lct_opt.loop.structure import N_PLANT
 from lct_opt.model.scenario import Scenario
+from lct_opt.model.wind.sampled import sampled_wind
 from lct_opt.parallel.executors import Executor, ExecutorOptions, make_executor
 
 if TYPE_CHECKING:

@@ -14,9 +14,9 @@ from typing import TypedDict
 import numpy as np
 
 from lct_opt.analysis.lyapunov import _output_variance
-from lct_opt.analysis.sampled_wind import SampledWind, sampled_wind
 from lct_opt.model.params import PlantParams
 from lct_opt.model.scenario import Scenario
+from lct_opt.model.wind.sampled import SampledWind, sampled_wind
 
 UNSTABLE_COST = 1.0e4
 """Objective value (arcsec) :func:`stationary_objective` gives an unstable loop; the same

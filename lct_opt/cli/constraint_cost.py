@@ -4,7 +4,6 @@ unconstrained ones, per scenario (one table)."""
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
 from lct_opt.cli.common import (
@@ -20,6 +19,7 @@ from lct_opt.parallel.executors import EXECUTORS
 
 
 def cmd_constraint_cost(args: argparse.Namespace) -> int:
+    from lct_opt.io.progress import note
     from lct_opt.parallel.executors import ExecutorOptions
     from lct_opt.report.constraint_cost import table_markdown, to_dict, write_constraint_cost
     from lct_opt.studies.constraint_cost import run_constraint_cost
@@ -34,7 +34,7 @@ def cmd_constraint_cost(args: argparse.Namespace) -> int:
         n_samples=args.samples,
         seeds=args.seeds,
         executor=ExecutorOptions(kind=args.executor, workers=args.workers),
-        progress=None if args.json else (lambda n: print(f"lct-opt: {n}", file=sys.stderr)),
+        progress=lambda n: note(f"constraint-cost: {n}"),
     )
     files = write_constraint_cost(study, out)
     text = table_markdown(study) + "\n\nwrote:\n" + "\n".join(f"  {f}" for f in files)

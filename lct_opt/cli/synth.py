@@ -134,7 +134,12 @@ def cmd_synth(args: argparse.Namespace) -> int:
         return cmd_tables(args)
     model = load_model_arg(args)
     weights = load_weights(args.weights)
-    res = synthesize(args.method, weights, _options(args), model=model)
+    if args.method == "h2hinf":
+        from lct_opt.studies.lmi import h2hinf_design
+
+        res = h2hinf_design(_options(args), model, weights)
+    else:
+        res = synthesize(args.method, weights, _options(args), model=model)
     lines, red = [], None
     if args.reduce:
         red = reduce(res, args.reduce)

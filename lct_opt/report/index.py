@@ -218,6 +218,7 @@ def _gains(page: _Page) -> _Section | None:
         ("gains", "summary", "H-inf+LQR-DOB tuned per wind"),
         ("gains_p", "summary", "P+LQR-DOB tuned per wind"),
         ("gains", "summary_robust", "one robust H-inf+LQR-DOB set for all winds"),
+        ("gains_robust", "summary", "H-inf+LQR-DOB tuned per wind under hard constraints"),
     ):
         rows = _summary_rows(page.root / folder / f"{stem}.csv")
         if not rows:
@@ -480,6 +481,8 @@ def _synthesis(page: _Page) -> _Section | None:
         return None
     head = ["route", "gamma", "order", "stabilises the true plant", "GM", "PM [deg]"]
     files = [page.root / f for f in ("hinf_riccati.json", "hinf_lmi.json", "model.json")]
+    lmi = page.root / "synth_lmi"
+    files += [f for f in (lmi / "regions.md", lmi / "wind_v15-a6.md") if f.exists()]
     body = join(
         [
             table(head, rows),
@@ -490,10 +493,35 @@ def _synthesis(page: _Page) -> _Section | None:
     return _Section("synthesis", "H-inf synthesis and the model", body)
 
 
+def _constrained(page: _Page) -> _Section | None:
+    """The constraint-cost table and the Pareto fronts, linked (their own files hold them)."""
+    cost, front = page.root / "constraint_cost", page.root / "pareto"
+    files = [cost / f"constraint_cost.{e}" for e in ("md", "csv", "json")]
+    files += [front / f for f in ("pareto.json", "pareto_modulus.csv", "pareto_bits.csv")]
+    present = [f for f in files if f.exists()]
+    if not present:
+        return None
+    body = join(
+        [
+            raw(
+                "<p>Gain sets tuned under hard constraints (modulus margin, stability over a "
+                "plant ensemble, encoder noise) against their unconstrained twins: the RMS "
+                "they cost on held-out seeds and the robustness Monte Carlo of both, on "
+                "plants the tuning never saw; and RMS against the constraint bounds.</p>"
+            ),
+            page.thumbs([(front / "pareto.png", "RMS against modulus margin and encoder bits")]),
+            page.links(present),
+        ]
+    )
+    return _Section("constrained", "Deployable gain sets: what the constraints cost", body)
+
+
 SECTIONS: tuple[Callable[[_Page], _Section | None], ...] = (
     lambda p: _compare(p, "compare", "Comparison with the default gains", "compare"),
     lambda p: _compare(p, "compare_tuned", "Comparison with tuned gains", "compare_tuned"),
+    lambda p: _compare(p, "compare_paper", "The paper's protocol", "compare_paper"),
     _gains,
+    _constrained,
     _sweeps,
     _analysis,
     _robust,

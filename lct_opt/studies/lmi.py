@@ -14,9 +14,13 @@ import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from lct_opt.model.params import ModelData
+from lct_opt.synth import HinfResult, HinfWeights, SynthesisOptions
 
 REGION_CASES: tuple[tuple[str, str, str], ...] = (
     ("riccati", "", ""),
@@ -252,6 +256,33 @@ class LmiTables:
         }
 
 
+def h2hinf_design(
+    options: SynthesisOptions | None = None,
+    model: ModelData | None = None,
+    weights: HinfWeights | str | Path | None = None,
+) -> HinfResult:
+    """:func:`lct_opt.synth.synthesize` ``("h2hinf")`` with ``h2_norm`` recomputed.
+
+    ``h2_norm`` is the stationary standard deviation of the pointing error, arcsec, of the
+    H-inf loop sampled at the scenario's step (Tustin controller, torque held over the step)
+    under the scenario's wind (:func:`lct_opt.analysis.stationary.stationary_rms`): the
+    figure the simulations see, beside the SDP's continuous bound ``h2_bound`` and the
+    continuous norm ``h2_norm_continuous``.
+    """
+    from lct_opt.analysis.stationary import stationary_rms
+    from lct_opt.loop.setup import setup_controller
+    from lct_opt.model.params import load_model
+    from lct_opt.model.scenario import load_scenario
+    from lct_opt.synth import synthesize
+
+    opts = SynthesisOptions() if options is None else options
+    m = load_model() if model is None else model
+    res = synthesize("h2hinf", weights, opts, model=m)
+    setup = setup_controller("hinf", hinf=res.controller, model=m)
+    st = stationary_rms(setup, m, load_scenario(opts.scenario))
+    return dataclasses.replace(res, h2_norm=float(st.std_linear_arcsec))
+
+
 def run_lmi_tables(
     model=None,
     scenario: str = "v15-a6",
@@ -261,12 +292,12 @@ def run_lmi_tables(
     """Design every region and the mixed H2/H-inf controller, and compare them under wind."""
     from lct_opt.loop.setup import default_hinf
     from lct_opt.model.params import load_model
-    from lct_opt.synth import SynthesisOptions, synthesize
+    from lct_opt.synth import SynthesisOptions
 
     m = load_model() if model is None else model
     rows, results, walls = region_costs(m)
     t0 = time.perf_counter()
-    h2 = synthesize("h2hinf", options=SynthesisOptions(scenario=scenario), model=m)
+    h2 = h2hinf_design(SynthesisOptions(scenario=scenario), m)
     walls["h2hinf"] = time.perf_counter() - t0
     lmi = results["lmi"]
     ctrls = {"paper H-inf": default_hinf(m), "LMI H-inf": lmi.controller, "H2/H-inf": h2.controller}

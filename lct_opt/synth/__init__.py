@@ -141,9 +141,8 @@ def synthesize(
 
 
 def _h2hinf(w: HinfWeights, m: ModelData, pm, opts: SynthesisOptions) -> HinfResult:
-    """The H2/H-inf route, with h2_norm recomputed by the stationary analysis."""
-    from lct_opt.analysis.stationary import stationary_rms
-    from lct_opt.loop.setup import setup_controller
+    """The H2/H-inf route. ``h2_norm`` (the sampled loop's figure) is left to
+    :func:`lct_opt.studies.lmi.h2hinf_design`, which runs the stationary analysis."""
     from lct_opt.model.scenario import load_scenario
 
     scenario = load_scenario(opts.scenario)
@@ -152,10 +151,7 @@ def _h2hinf(w: HinfWeights, m: ModelData, pm, opts: SynthesisOptions) -> HinfRes
         ric = solve_riccati(build_generalized_plant(w, opts.plant, pm), opts.riccati)
         gmax = H2HINF_GAMMA_FACTOR * ric.gamma_opt
     dist = torque_disturbance_model(scenario, m)
-    res = h2hinf_route(w, pm, LmiDesign(opts.region, dist, gmax, opts.gain_bound), opts.lmi)
-    setup = setup_controller("hinf", hinf=res.controller, model=m)
-    st = stationary_rms(setup, m, scenario)
-    return dataclasses.replace(res, h2_norm=float(st.std_linear_arcsec))
+    return h2hinf_route(w, pm, LmiDesign(opts.region, dist, gmax, opts.gain_bound), opts.lmi)
 
 
 __all__ = [

@@ -2,7 +2,7 @@
 
 Owns :func:`torque_disturbance_model`, the one place the H2 design gets its wind shaping from.
 It builds nothing of its own: it takes the stationary analysis's sampled wind
-(:func:`lct_opt.analysis.sampled_wind.sampled_wind`: gust filter, gust scale, linearised
+(:func:`lct_opt.model.wind.sampled.sampled_wind`: gust filter, gust scale, linearised
 torque 2 k_T vbar dv) and recovers the continuous model that was sampled, exactly, so that the
 design and the stationary RMS always see the same wind (a filter added in series there, such
 as an aerodynamic admittance, reaches the design unchanged). Must not know the loop or solve
@@ -83,7 +83,7 @@ def torque_disturbance_model(scenario, model) -> TorqueDisturbance:
     ConfigError
         When the scenario has no gust (nothing to shape the design with).
     """
-    from lct_opt.analysis.sampled_wind import sampled_wind
+    from lct_opt.model.wind.sampled import sampled_wind
 
     sw = sampled_wind(scenario, model.wind, "linear")
     name = getattr(scenario, "name", "")

@@ -192,7 +192,7 @@ def h2hinf_route(
     HinfResult
         ``method = "h2hinf"``; ``gamma = gamma_max``; ``h2_bound`` the SDP's certificate and
         ``h2_norm_continuous`` the recomputed continuous H2 norm, arcsec. ``h2_norm`` (the
-        stationary analysis's figure) is set by :func:`lct_opt.synth.synthesize`.
+        stationary analysis's figure) is set by :func:`lct_opt.studies.lmi.h2hinf_design`.
     """
     opts = dataclasses.replace(opts, gamma_max=None)
     err: SynthesisError | None = None

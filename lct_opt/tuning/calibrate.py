@@ -362,7 +362,7 @@ def calibrate(
         overlap, so that the reported expectations are held out.
     progress : callable, optional
         Gets a dict per step: ``{"stage": "fit", "evals": n}`` in the fit, and the tuner's
-        reports (:data:`lct_opt.tuning.optimizers.ProgressFn`) with the stage prefixed by the
+        reports (:data:`lct_opt.tuning.ipopt_callback.ProgressFn`) with the stage prefixed by the
         target case (``"v15-a6 cma"``) while tuning.
     """
     overlap = sorted(set(fit_seeds) & set(report_seeds))

@@ -18,8 +18,9 @@ import numpy as np
 from lct_opt.controllers.parameters import MOVES_SWITCH
 from lct_opt.io.errors import SynthesisError
 from lct_opt.tuning.constraints import SmoothLayout
-from lct_opt.tuning.optimizers import ProgressFn, _VectorCallback
+from lct_opt.tuning.ipopt_callback import ProgressFn, VectorCallback
 from lct_opt.tuning.sensitivity import SMOOTH_PARAMS
+from lct_opt.tuning.smooth import make_layout
 from lct_opt.tuning.spec import TuningSpec
 
 FEASIBILITY_TOL = 1e-9
@@ -103,13 +104,13 @@ def _solve(prob: _Problem, v0: np.ndarray, max_iter: int) -> dict[str, Any]:
     """One IPOPT run from ``v0`` on the current layout: status, iterations, multipliers."""
     d, S = v0.size, len(prob.obj.scenarios)
     m = prob.layout.size if prob.layout is not None else 0
-    fcb = _VectorCallback("lct_cpolish_f", lambda v: prob(v)[:2], d, S)
+    fcb = VectorCallback("lct_cpolish_f", lambda v: prob(v)[:2], d, S)
     u = ca.MX.sym("u", d)
     F = fcb(u)
     g_parts, lbg, ubg = [], [], []
     gcb = None
     if m:
-        gcb = _VectorCallback("lct_cpolish_g", lambda v: prob(v)[2:], d, m)
+        gcb = VectorCallback("lct_cpolish_g", lambda v: prob(v)[2:], d, m)
         g_parts.append(gcb(u))
         lbg.append(np.zeros(m))
         ubg.append(np.full(m, np.inf))
@@ -202,7 +203,7 @@ def polish_constrained(
         return x0, {**info, "status": f"skipped: synthesis failed at the start ({exc})"}
     prob = _Problem(obj, spec, x0, free, K, progress)
     if obj.constraints is not None:
-        prob.layout = obj.constraints.layout()
+        prob.layout = make_layout(obj.constraints)
     run = _solve(prob, x0[free], opt.ipopt_iter)
     if prob.n >= prob.budget:
         run["status"] = f"evaluation budget ({prob.budget}) used; IPOPT said {run['status']}"

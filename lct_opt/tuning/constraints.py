@@ -464,18 +464,7 @@ class ConstraintSet:
 
         return self.report(refined_figures(self, setup), refined=True)
 
-    # -- smooth constraints for IPOPT ----------------------------------------------------
-    def layout(self) -> SmoothLayout:
-        """The rows IPOPT sees (their number; the extrema are found afresh at each point)."""
-        from lct_opt.tuning.smooth import make_layout
-
-        return make_layout(self)
-
-    def smooth(self, lin: ControllerLinearization, layout: SmoothLayout):
-        """Normalised slacks g (>= 0 where feasible) and d g / d lin.names, (m,), (m, d)."""
-        from lct_opt.tuning.smooth import smooth_rows
-
-        return smooth_rows(self, lin, layout)
+    # The smooth forms IPOPT sees are lct_opt.tuning.smooth's (make_layout, smooth_rows).
 
 
 __all__ = [

@@ -341,7 +341,7 @@ class TuningObjective:
 
     def sampled_wind(self, k: int):
         """The sampled wind of scenario ``k`` (linear torque law), kept for the run."""
-        from lct_opt.analysis.sampled_wind import sampled_wind
+        from lct_opt.model.wind.sampled import sampled_wind
 
         if k not in self._sampled:
             self._sampled[k] = sampled_wind(self.scenarios[k], self.model.wind, "linear")
@@ -466,8 +466,9 @@ class TuningObjective:
 
     def constraint_rows(self, u: np.ndarray, layout, hinf=None) -> tuple[np.ndarray, np.ndarray]:
         """The smooth constraint rows at ``u`` and d/du, (m,), (m, d) (see
-        :meth:`lct_opt.tuning.constraints.ConstraintSet.smooth`)."""
+        :func:`lct_opt.tuning.smooth.smooth_rows`)."""
         from lct_opt.tuning.sensitivity import SMOOTH_PARAMS
+        from lct_opt.tuning.smooth import smooth_rows
 
         cs = self.constraints
         cand = self.candidate(u)
@@ -476,7 +477,7 @@ class TuningObjective:
         names = [n for n in self.spec.names if n in SMOOTH_PARAMS]
         cols = [self.spec.names.index(n) for n in names]
         lin = cs.linearize(setup, names)  # type: ignore[union-attr]
-        g, Jn = cs.smooth(lin, layout)  # type: ignore[union-attr]
+        g, Jn = smooth_rows(cs, lin, layout)  # type: ignore[arg-type]
         J = np.zeros((g.size, len(self.spec.names)))
         J[:, cols] = Jn
         dv = np.array([p.dvalue_du(float(x)) for p, x in zip(self.spec.params, u, strict=True)])

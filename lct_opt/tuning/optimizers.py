@@ -9,7 +9,6 @@ from __future__ import annotations
 import hashlib
 import math
 import time
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -22,14 +21,9 @@ from lct_opt.controllers.parameters import MOVES_SWITCH, TUNABLE
 from lct_opt.io.errors import ConfigError
 from lct_opt.tuning.checkpoint import Checkpoint, CheckpointState, Generation
 from lct_opt.tuning.constraint_report import ConstraintReport, InfeasibleError
+from lct_opt.tuning.ipopt_callback import ProgressFn, VectorCallback
 from lct_opt.tuning.objective import INFEASIBLE_COST, TuningObjective, candidate_record
 from lct_opt.tuning.spec import MODEL_OBJECTIVES, TuningSpec
-
-ProgressFn = Callable[[dict], None]
-"""Called with one dict per optimiser update: ``stage`` (``start``, ``cma``, ``de``,
-``ipopt``, ``score``), ``evals`` (evaluations done in that stage), ``best`` (the best EXACT
-objective so far, arcsec: never a smoothed trial value) and, for IPOPT, ``smoothed`` (its
-current smoothed trial value, arcsec) and ``budget``; for ``score``, ``total``."""
 
 _CK_FIX = "delete the checkpoint, or run without --resume"
 
@@ -220,39 +214,6 @@ def _global_de(
     )
 
 
-class _VectorCallback(ca.Callback):
-    """CasADi view of the per-scenario smoothed objective, with its exact Jacobian."""
-
-    def __init__(self, name: str, fun, n: int, m: int, jac: bool = True) -> None:
-        ca.Callback.__init__(self)
-        self._fun, self._n, self._m, self._jac = fun, n, m, jac
-        self._jac_cb: _VectorCallback | None = None  # kept alive while CasADi holds it
-        self.construct(name, {})
-
-    def get_n_in(self) -> int:
-        return 1 if self._jac else 2
-
-    def get_n_out(self) -> int:
-        return 1
-
-    def get_sparsity_in(self, i: int) -> ca.Sparsity:
-        return ca.Sparsity.dense(self._n if i == 0 else self._m, 1)
-
-    def get_sparsity_out(self, i: int) -> ca.Sparsity:
-        return ca.Sparsity.dense(self._m, 1) if self._jac else ca.Sparsity.dense(self._m, self._n)
-
-    def eval(self, arg):
-        F, J = self._fun(np.array(arg[0]).ravel())
-        return [F if self._jac else J]
-
-    def has_jacobian(self) -> bool:
-        return self._jac
-
-    def get_jacobian(self, name, inames, onames, opts):
-        self._jac_cb = _VectorCallback(name, self._fun, self._n, self._m, jac=False)
-        return self._jac_cb
-
-
 SWITCH_PARAMS = tuple(n for n in TUNABLE if n in MOVES_SWITCH)
 """Parameters that move the CSP switch time (held in an exact-switch polish)."""
 
@@ -390,7 +351,7 @@ def _run_ipopt(
     is posed in epigraph form: minimise t subject to F(u) <= t.
     """
     d = len(v0)
-    cb = _VectorCallback("lct_tune_obj", fun, d, n_scenarios)
+    cb = VectorCallback("lct_tune_obj", fun, d, n_scenarios)
     u = ca.MX.sym("u", d)
     F = cb(u)
     ipopt_opts: dict[str, Any] = {

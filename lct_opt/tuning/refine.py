@@ -71,7 +71,7 @@ def _controller_gain(cs, resp: ControllerResponse) -> float:
 def refined_figures(cs, setup) -> list:
     """Every plant's figures with crossings and extrema refined (see the module docstring)."""
     from lct_opt.analysis.frequency import analyze_controller
-    from lct_opt.tuning.constraints import PlantFigures
+    from lct_opt.tuning.constraint_report import PlantFigures
 
     spec = cs.cspec
     lin = cs.linearize(setup)

@@ -26,8 +26,9 @@ from lct_opt.model.paper import REQUIREMENT_ARCSEC
 from lct_opt.model.params import ModelData
 from lct_opt.model.scenario import Scenario
 from lct_opt.tuning.gainfile import GainSetFile, Scores, make_gainset
+from lct_opt.tuning.ipopt_callback import ProgressFn
 from lct_opt.tuning.objective import TuningObjective
-from lct_opt.tuning.optimizers import ProgressFn, TuneResult
+from lct_opt.tuning.optimizers import TuneResult
 from lct_opt.tuning.optimizers import tune as optimise
 from lct_opt.tuning.spec import TuningSpec, load_tuning_spec
 

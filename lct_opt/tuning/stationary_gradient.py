@@ -14,8 +14,8 @@ import math
 import numpy as np
 
 from lct_opt.analysis.lyapunov import discrete_lyapunov
-from lct_opt.analysis.sampled_wind import SampledWind
 from lct_opt.loop.inputs import DiscretePlant
+from lct_opt.model.wind.sampled import SampledWind
 from lct_opt.tuning.loop_figures import decay_rates, noise_variance, variance_derivatives
 from lct_opt.tuning.sensitivity import ControllerLinearization
 

@@ -20,7 +20,6 @@ import numpy as np
 import pytest
 
 from lct_opt.analysis.bands import BAND_EDGES_HZ, BANDS_RTOL, admittance_bands, error_bands
-from lct_opt.analysis.sampled_wind import sampled_wind
 from lct_opt.analysis.stationary import stationary_rms
 from lct_opt.cli import main as cli_main
 from lct_opt.controllers.catalog import CONTROLLER_NAMES
@@ -30,6 +29,7 @@ from lct_opt.loop.setup import setup_controller
 from lct_opt.model.params import load_model
 from lct_opt.model.scenario import load_scenario
 from lct_opt.model.wind import davenport_admittance
+from lct_opt.model.wind.sampled import sampled_wind
 from lct_opt.report.bands import bands_csv, bands_markdown
 from lct_opt.studies.bands import band_sources
 

@@ -24,7 +24,6 @@ from lct_opt.analysis.robust_plants import (
     sample_plants,
 )
 from lct_opt.analysis.robust_spec import PLANT_FIELDS, load_robust_spec
-from lct_opt.analysis.sampled_wind import sampled_wind
 from lct_opt.analysis.stationary import stationary_error, stationary_rms
 from lct_opt.analysis.validation import simulated_mean_square
 from lct_opt.io.errors import ConfigError
@@ -37,6 +36,7 @@ from lct_opt.loop.structure import YI
 from lct_opt.model.params import load_model
 from lct_opt.model.plant import RAD2DEG
 from lct_opt.model.scenario import Scenario, load_scenario
+from lct_opt.model.wind.sampled import sampled_wind
 from lct_opt.parallel.executors import ExecutorOptions
 from lct_opt.report.robust import write_robust_report
 

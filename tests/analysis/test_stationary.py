@@ -29,7 +29,6 @@ import numpy as np
 import pytest
 
 from lct_opt.analysis.lyapunov import LYAPUNOV_METHODS, discrete_lyapunov
-from lct_opt.analysis.sampled_wind import sampled_wind
 from lct_opt.analysis.stationary import (
     UNSTABLE_COST,
     stationary_error,
@@ -47,6 +46,7 @@ from lct_opt.model import wind
 from lct_opt.model.params import load_model
 from lct_opt.model.plant import build_plant
 from lct_opt.model.scenario import Scenario, load_scenario
+from lct_opt.model.wind.sampled import sampled_wind
 
 Z_MAX = 4.0
 """z-value of the Monte Carlo tolerance (4 standard errors)."""

@@ -2,7 +2,7 @@
 
 References: the stationary RMS (lct_opt.analysis.stationary, itself tested against long
 Monte Carlo runs in test_stationary.py) and the simulator; the gust scale of
-``gust_scaling = "expected"`` (lct_opt.analysis.sampled_wind).
+``gust_scaling = "expected"`` (lct_opt.model.wind.sampled).
 """
 
 from __future__ import annotations
@@ -11,12 +11,12 @@ import dataclasses
 
 import pytest
 
-from lct_opt.analysis.sampled_wind import sampled_wind
 from lct_opt.analysis.stationary import stationary_rms
 from lct_opt.analysis.validation import SETTLE_TAUS, compare_grid, settled_scenario
 from lct_opt.loop.setup import setup_controller
 from lct_opt.model.params import load_model
 from lct_opt.model.scenario import load_scenario
+from lct_opt.model.wind.sampled import sampled_wind
 
 
 @pytest.fixture(scope="module")

@@ -192,7 +192,9 @@ def test_h2hinf_bounds_hold_on_a_first_order_wind() -> None:
 @pytest.mark.slow
 def test_h2hinf_bounds_and_independent_h2() -> None:
     # On the shipped 11-state wind torque (about 18 min here): run with ``pytest -m slow``.
-    res = synthesize("h2hinf", options=SynthesisOptions())
+    from lct_opt.studies.lmi import h2hinf_design
+
+    res = h2hinf_design(SynthesisOptions())
     ric = synthesize("riccati", options=SynthesisOptions())
     assert res.gamma_max == pytest.approx(1.2 * ric.gamma_opt, rel=1e-12)
     assert res.stable_true_plant
@@ -222,7 +224,7 @@ def test_infeasible_fixed_pole_names_the_fix() -> None:
 def test_torque_model_resamples_to_the_stationary_wind() -> None:
     # The continuous model sampled again at dt gives the stationary analysis's sampled wind:
     # A_d = expm(A dt) and Q_d = int_0^dt e^{A t} B B^T e^{A^T t} dt (Van Loan).
-    from lct_opt.analysis.sampled_wind import sampled_wind
+    from lct_opt.model.wind.sampled import sampled_wind
 
     m, sc = load_model(), load_scenario("v15-a6")
     td = torque_disturbance_model(sc, m)
