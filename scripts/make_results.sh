@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Regenerate everything under results/ (and the shipped calibration and default H-inf
-# controller) from the shipped inputs, in dependency order. About 15 minutes on a free 2-core
+# controller) from the shipped inputs, in dependency order. About 50 minutes on a free 2-core
 # machine (WITH_RECONSTRUCTION=1 adds the drive-reconstruction study). Every output goes
 # where --out says; run-dependent facts go to run.json files.
 set -euo pipefail
@@ -27,6 +27,7 @@ lct-opt compare --protocol paper --seeds 100-163 --out results/compare_paper
 lct-opt sweep sweeps/default.toml --out results/sweeps/default
 lct-opt analyze report --out results/analysis --executor local --gains results/gains/v15-a6.json --gains results/gains/v20-a10.json --gains results/gains/robust.json
 lct-opt embedded --gains results/gains/v15-a6.json results/gains/v20-a10.json results/gains/robust.json --out results/embedded
+lct-opt embedded --gains results/gains_robust/v15-a6.json results/gains_robust/v20-a10.json --out results/embedded_robust
 lct-opt export-c --gains results/gains/v15-a6.json --rate 1000 --out results/embedded/c_v15-a6 --json > results/embedded/export_c_v15-a6.json
 if [ "${WITH_RECONSTRUCTION:-0}" = 1 ]; then  # the drive-reconstruction study (about 20 minutes)
   lct-opt reconstruct --seeds 100-131 --out results/reconstruction

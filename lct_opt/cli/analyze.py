@@ -337,7 +337,11 @@ def register(subparsers) -> None:
         "--samples", type=positive_int, default=None, help="plants (default: the spec's)"
     )
     p.set_defaults(func=cmd_analyze_report)
+    _register_robust(subparsers)
 
+
+def _register_robust(subparsers) -> None:
+    """Add ``robust`` (the plant Monte Carlo) to the top-level subparsers."""
     p = subparsers.add_parser("robust", help="plant Monte Carlo: stability, RMS distribution")
     _common(p)
     _executor_args(p)

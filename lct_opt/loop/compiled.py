@@ -288,7 +288,9 @@ def compile_source(key: str, source: Callable[[], str]) -> CompiledSource | None
                 private.hash_record(so).unlink(missing_ok=True)
                 private.clean_stale_builds(folder)
                 t0 = time.perf_counter()
-                progress.note(f"compiling a batched kernel with {Path(cc).name} (cached)")
+                progress.note(
+                    f"compiling a batched kernel with {Path(cc).name} (once; cached for later runs)"
+                )
                 text = source()
                 try:
                     _compile_text(text, so, src, report, cc, flags, vector_report=True)

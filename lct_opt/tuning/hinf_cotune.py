@@ -265,7 +265,6 @@ class WeightSynthesizer:
             "syntheses": self.syntheses,
             "cache_hits": self.calls - self.syntheses,
             "failed_candidates": self.failures,
-            "synthesis_time_s": round(self.time_s, 3),
         }
 
 

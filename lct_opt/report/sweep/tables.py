@@ -188,12 +188,13 @@ def _provenance_rows(
         ("cells", f"{len(doc.cells)} (cache schema {p.cache_schema})"),
     ]
     if run is not None:
+        # what the last run computed, cached and took varies from run to run: run.json has
+        # it, so that re-running the sweep leaves the report byte-identical
         rows.append(
             (
                 "last run",
-                f"{run.cells_computed} cells computed, {run.cells_cached} from the cache, "
-                f"{run.runs_computed} runs in {run.wall_s:.1f} s on {run.executor} "
-                f"({run.workers} worker(s), {run.batches} tasks)",
+                "run.json beside this report (cells computed and cached, "
+                "runs, wall time, executor)",
             )
         )
     return rows
