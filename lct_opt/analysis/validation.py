@@ -156,11 +156,15 @@ class ComparisonCell:
     settled : bool
         The scored window starts at least :data:`SETTLE_TAUS` ringing time constants
         (:attr:`StationaryRMS.ringing_time_constant_s`) after the last run's switch to fine
-        tracking, so the oscillation the switch excites has decayed below 1 % in it.
+        tracking, so the oscillation the switch excites has decayed below 1 % in it, and the
+        runs stay in fine tracking over it (:data:`FINE_FRACTION`): the exact figure is that
+        of the linear fine-tracking loop, which a run that falls back to P is not.
     horizon_s : float
         Length of the runs scored in ``sim``, s.
     scenario_window : SimulatedMeanSquare or None
         The estimate over the scenario's own window, when ``sim`` is over a later one.
+    fine_fraction : float
+        Mean fraction of the scored window the runs spent in fine tracking, 1.
     """
 
     scenario: str
@@ -173,6 +177,7 @@ class ComparisonCell:
     settled: bool
     horizon_s: float = math.nan
     scenario_window: SimulatedMeanSquare | None = None
+    fine_fraction: float = 1.0
 
     def row(self) -> dict[str, float | str | bool | int]:
         """Flat, JSON- and CSV-ready numbers."""
@@ -202,6 +207,7 @@ class ComparisonCell:
             "ringing_frequency_hz": self.exact.ringing_frequency_hz,
             "t_linear_s": self.t_linear_s,
             "settled": self.settled,
+            "fine_fraction": self.fine_fraction,
             "stable": self.exact.stable,
             "window_start_s": s.window[0],
             "window_end_s": s.window[1],
@@ -227,6 +233,11 @@ class _GridTask:
 SETTLE_TAUS = 5.0
 """Ringing time constants between the last switch to fine tracking and the scored window
 (the ringing has decayed to exp(-5), below 1 %)."""
+
+FINE_FRACTION = 0.99
+"""Least mean fraction of the scored window in fine tracking for a cell to count as settled
+(the switch falls back to P where |e| > delta_h, and the exact figure is the fine-tracking
+loop's)."""
 
 WINDOW_STEP_S = 10.0
 """A moved window starts on a multiple of this, s, so that few run lengths (each a compiled
@@ -281,16 +292,19 @@ def settled_scenario(scenario: Scenario, wind, t_switch_s: float, tau_ring_s: fl
 
 
 def _estimate(setup, task: _GridTask, sc: Scenario, W: np.ndarray):
-    """Simulated window mean square of one setup on ``sc`` with wind ``W``, and the switch
-    times (s) of its runs."""
+    """Simulated window mean square of one setup on ``sc`` with wind ``W``, the switch
+    times (s) of its runs, and the mean fraction of the window they spent in fine tracking
+    (1 for P, which has no switch)."""
     from lct_opt.loop.simulator import SimOptions, Simulator
 
-    sim = Simulator(setup.structure, sc.dt, sc.n_steps, SimOptions(keep_traces=False))
+    sim = Simulator(setup.structure, sc.dt, sc.n_steps, SimOptions(keep_traces=True))
     res = sim.run(setup.inputs(task.model, sc), W, sc.window)
     est = simulated_mean_square(
         [s.rms_arcsec for s in res.scores], sc.window, [s.diverged for s in res.scores]
     )
-    return est, [s.t_switch for s in res.scores if s.t_switch is not None]
+    w = (res.t >= sc.window[0]) & (res.t < sc.window[1])
+    fine = float(np.mean(res.fine[:, w])) if res.fine.size and w.any() else 1.0
+    return est, [s.t_switch for s in res.scores if s.t_switch is not None], fine
 
 
 def _grid_task(task: _GridTask) -> list[ComparisonCell]:
@@ -302,7 +316,7 @@ def _grid_task(task: _GridTask) -> list[ComparisonCell]:
     for setup, label in zip(task.setups, task.labels, strict=True):
         ex = stationary_rms(setup, task.model, sc, torque="linear")
         exq = stationary_rms(setup, task.model, sc, torque="quadratic")
-        est, ts = _estimate(setup, task, sc, winds[sc.n_steps])
+        est, ts, fine = _estimate(setup, task, sc, winds[sc.n_steps])
         t_lin = float(np.median(ts)) if ts else 0.0
         t_last = float(np.max(ts)) if ts else 0.0
         longer = (
@@ -315,14 +329,26 @@ def _grid_task(task: _GridTask) -> list[ComparisonCell]:
             if longer.n_steps not in winds:
                 winds[longer.n_steps] = wind_torque_batch(longer, task.model, list(task.seeds))
             short, used = est, longer
-            est, ts = _estimate(setup, task, longer, winds[longer.n_steps])
+            est, ts, fine = _estimate(setup, task, longer, winds[longer.n_steps])
             t_last = float(np.max(ts)) if ts else 0.0
         settled = bool(
-            ex.stable and used.window[0] - t_last >= SETTLE_TAUS * ex.ringing_time_constant_s
+            ex.stable
+            and used.window[0] - t_last >= SETTLE_TAUS * ex.ringing_time_constant_s
+            and fine >= FINE_FRACTION
         )
         cells.append(
             ComparisonCell(
-                sc.name, setup.name, label, ex, exq, est, t_lin, settled, used.horizon, short
+                sc.name,
+                setup.name,
+                label,
+                ex,
+                exq,
+                est,
+                t_lin,
+                settled,
+                used.horizon,
+                short,
+                fine,
             )
         )
     return cells

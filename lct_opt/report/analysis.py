@@ -33,10 +33,14 @@ def stationary_intro(seeds: tuple[int, ...]) -> str:
         "the switch excites) after the last run's switch. Where the scenario's own window "
         "starts too early (the H-inf loops), the run is made longer and a window of the same "
         "length is scored later (*window*); its gust amplitude is rescaled so the gust "
-        "standard deviation, and the exact figure, are those of the 20 s scenario. (!) marks "
-        "a window that is still not settled. exact_vs_simulated.csv has every number, "
-        "including the ringing time constants and the estimate over the scenario's own "
-        "window; exact_vs_simulated.png shows the agreement.\n\n"
+        "standard deviation, and the exact figure, are those of the 20 s scenario. *fine "
+        "tracking*: the share of the window the runs spent in fine tracking; where |e| "
+        "reaches delta_h the switch falls back to P, and the exact figure, which is the "
+        "fine-tracking loop's, no longer applies. (!) marks a window that is still not "
+        "settled, or whose runs spent under 99 % of it in fine tracking. "
+        "exact_vs_simulated.csv has every number, including the ringing time constants "
+        "and the estimate over the scenario's own window; exact_vs_simulated.png shows the "
+        "agreement.\n\n"
         "![exact against simulated](exact_vs_simulated.png)\n\n"
     )
 

@@ -24,6 +24,7 @@ COMPARISON_HEADERS = (
     "simulated RMS +- SE",
     "z (v^2)",
     "window [s]",
+    "fine tracking",
 )
 """Column headers of the Markdown comparison table; the CSV has every number."""
 
@@ -65,6 +66,7 @@ def _markdown_row(r: dict) -> str:
         sim,
         _f(r["z_quadratic"], 2),
         window,
+        f"{100 * r['fine_fraction']:.1f} %",
     ]
     return "| " + " | ".join(cells) + " |"
 

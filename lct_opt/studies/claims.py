@@ -14,6 +14,10 @@ from lct_opt.model.paper import FAILING_CASES as PAPER_FAILS
 from lct_opt.model.params import ModelData
 from lct_opt.studies.compare import ComparisonResult
 
+FINE_TRACKING_SHARE = 0.99
+"""Below this share of the window in fine tracking, a failed ranking claim says that the
+switch fell back to P (the controller compared is then partly the P loop)."""
+
 
 @dataclass(frozen=True)
 class ClaimVerdict:
@@ -185,6 +189,18 @@ def _beats(
     diff = [(s, cmp.mean(s, better) - cmp.mean(s, worse)) for s in cmp.scenarios]
     bad = [(s, d) for s, d in diff if not d < 0]
     why = "" if not bad else f"{better} is not better at " + ", ".join(s for s, _ in bad)
+    fell_back = [
+        (s, cmp.cells[(s, better)].fine_fraction)
+        for s, _ in bad
+        if cmp.cells[(s, better)].fine_fraction < FINE_TRACKING_SHARE
+    ]
+    if fell_back:
+        why += (
+            f"; there {better} spends "
+            + ", ".join(f"{100 * f:.0f} % ({s})" for s, f in fell_back)
+            + " of the window in fine tracking: its error reaches delta_h, and the switch "
+            "falls back to P for the rest"
+        )
     if bad and "hinf" in better and hinf_context:
         why += "; " + hinf_context
     return ClaimVerdict(

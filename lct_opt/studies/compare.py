@@ -34,12 +34,17 @@ class CellResult:
     rms_arcsec : list of float
         Per seed, arcsec (NaN where diverged).
     diverged : list of bool
+    fine_fraction : float
+        Mean over the seeds of the share of the scoring window spent in fine tracking, 1
+        (1 for P, which has no switch; below 1 where |e| reaches delta_h and the switch falls
+        back to P).
     """
 
     scenario: str
     controller: str
     rms_arcsec: list[float]
     diverged: list[bool]
+    fine_fraction: float = 1.0
 
     @property
     def mean(self) -> float:
@@ -98,6 +103,7 @@ class ComparisonResult:
                     "diverged": c.diverged,
                     "mean": c.mean,
                     "spread": c.spread,
+                    "fine_fraction": c.fine_fraction,
                 }
                 for c in self.cells.values()
             ],
@@ -111,6 +117,7 @@ class ComparisonResult:
                 c["controller"],
                 [float(x) for x in c["rms_arcsec"]],
                 list(c["diverged"]),
+                float(c.get("fine_fraction", 1.0)),
             )
             for c in d["cells"]
         }
@@ -155,7 +162,6 @@ def run_comparison(
     """
     seeds = [0] if seeds is None else list(seeds)
     scs = scenarios or [load_scenario(n) for n in list_scenarios()]
-    opts = SimOptions(keep_traces=False)
     t0 = time.perf_counter()
     cells: dict[tuple[str, str], CellResult] = {}
     total = len(scs) * len(controllers)
@@ -166,9 +172,19 @@ def run_comparison(
             g = gains_for(gains, sc.name, ctrl)
             key = (sc.name, ctrl)
             setups[key] = setup_controller(ctrl, g, hinf, sampling, model=model)
+            switches = ctrl != "p"
+            opts = SimOptions(keep_traces=switches)
             res = simulate(setups[key], sc, model, seeds, options=opts)
+            fine = 1.0
+            if switches and res.fine.size:
+                w = (res.t >= sc.window[0]) & (res.t < sc.window[1])
+                fine = float(np.mean(res.fine[:, w]))
             cells[key] = CellResult(
-                sc.name, ctrl, [s.rms_arcsec for s in res.scores], [s.diverged for s in res.scores]
+                sc.name,
+                ctrl,
+                [s.rms_arcsec for s in res.scores],
+                [s.diverged for s in res.scores],
+                fine,
             )
             done += 1
             if progress is not None:

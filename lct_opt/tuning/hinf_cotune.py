@@ -260,12 +260,11 @@ class WeightSynthesizer:
         return hit
 
     def stats(self) -> dict[str, Any]:
-        return {
-            "calls": self.calls,
-            "syntheses": self.syntheses,
-            "cache_hits": self.calls - self.syntheses,
-            "failed_candidates": self.failures,
-        }
+        """What the run asked of the synthesis (candidates, failures). How many were served
+        from the process's cache is left out: it depends on what else the process tuned
+        before, and a gain set must not (``tune --scenario S`` and ``tune --all`` write the
+        same file for S)."""
+        return {"calls": self.calls, "failed_candidates": self.failures}
 
 
 def snap(u: float, resolution: int) -> float:

@@ -12,7 +12,12 @@ import dataclasses
 import pytest
 
 from lct_opt.analysis.stationary import stationary_rms
-from lct_opt.analysis.validation import SETTLE_TAUS, compare_grid, settled_scenario
+from lct_opt.analysis.validation import (
+    FINE_FRACTION,
+    SETTLE_TAUS,
+    compare_grid,
+    settled_scenario,
+)
 from lct_opt.loop.setup import setup_controller
 from lct_opt.model.params import load_model
 from lct_opt.model.scenario import load_scenario
@@ -60,3 +65,18 @@ def test_the_settled_window_agrees_where_the_scenarios_own_did_not(model):
     assert abs(cell.sim.z_score(cell.exact_quadratic)) < 3.0
     row = cell.row()
     assert row["window_start_s"] == cell.sim.window[0] and row["settled"] is True
+
+
+def test_a_loop_that_falls_back_to_p_is_not_settled(model):
+    """H-inf alone at 20 m/s: its stationary bias (about 333 arcsec, `lct-opt analyze rms
+    --scenario v20-a2 --controller hinf`) sits just under delta_h = 0.1 deg = 360 arcsec, so
+    the gusts push |e| over it and the switch falls back to P for part of the window. The
+    exact figure is the fine-tracking loop's: the cell must not count as settled."""
+    setup = setup_controller("hinf", model=model)
+    (cell,) = compare_grid([setup], model, [load_scenario("v20-a2")], list(range(100, 108)))
+    assert cell.fine_fraction < FINE_FRACTION
+    assert not cell.settled
+    assert cell.row()["fine_fraction"] == cell.fine_fraction
+    # at 10 m/s the bias is far below delta_h: fine tracking all window, and settled
+    (low,) = compare_grid([setup], model, [load_scenario("v10-a2")], list(range(100, 108)))
+    assert low.fine_fraction == 1.0 and low.settled

@@ -44,3 +44,23 @@ def test_response_ratio_is_the_frequency_analysis_one(model):
     p = analyze_controller(setup_controller("p", model=model), model, omega=omega)
     h = analyze_controller(setup_controller("hinf", model=model), model, omega=omega)
     assert quoted == pytest.approx(abs(h.Td_to_e[0]) / abs(p.Td_to_e[0]), abs=0.005)
+
+
+def test_failed_ranking_says_where_the_switch_fell_back_to_p():
+    # A made-up grid: H-inf is worse than P only at v20-a10, where its runs spent 19 % of
+    # the window in fine tracking (the share compare measures; 1 for P, which has no switch).
+    from lct_opt.studies.claims import judge_claims
+    from lct_opt.studies.compare import CellResult, ComparisonResult
+
+    scen = ["v15-a6", "v20-a10"]
+    rms = {("v15-a6", "p"): 250.0, ("v15-a6", "hinf"): 200.0}
+    rms |= {("v20-a10", "p"): 500.0, ("v20-a10", "hinf"): 502.0}
+    fine = {("v20-a10", "hinf"): 0.19}
+    cells = {
+        k: CellResult(k[0], k[1], [v, v], [False, False], fine.get(k, 1.0)) for k, v in rms.items()
+    }
+    cmp = ComparisonResult(cells, scen, ["p", "hinf"], [100, 101], 0.0)
+    (verdict,) = [v for v in judge_claims(cmp) if v.claim.startswith("H-inf beats P")]
+    assert not verdict.holds
+    assert "19 % (v20-a10)" in verdict.why and "falls back to P" in verdict.why
+    assert "v15-a6)" not in verdict.why  # where H-inf wins, nothing is said of the switch

@@ -488,4 +488,3 @@ def _check_resolution(record: WindRecord, g0: float, g1: float) -> None:
             "give the time column in seconds (divide milliseconds by 1000), or supply a "
             "record sampled at 1 Hz or faster",
         )
-
