@@ -76,7 +76,10 @@ def tune_times(model, repeats: int) -> dict[str, object]:
                 res, _, _ = run_job(job, sp, model, load_gains(), Path(d), show_progress=False)
                 ts[name].append(time.perf_counter() - t0)
             if name == "constrained":
-                syn.append(res.cotuned.get("synthesis", {}))
+                # the cache was cleared before the run: its size is the run's syntheses
+                syn.append(
+                    {**res.cotuned.get("synthesis", {}), "syntheses": len(hinf_cotune._CACHE)}
+                )
     med = {name: statistics.median(v) for name, v in ts.items()}
     return {
         "median_s": med,

@@ -11,7 +11,6 @@ evaluate loops; a failed synthesis is returned as an error for the caller to ran
 from __future__ import annotations
 
 import math
-import time
 from collections import OrderedDict
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -198,9 +197,7 @@ class WeightSynthesizer:
     spec: HinfSpec
     model: Any
     calls: int = 0
-    syntheses: int = 0
     failures: int = 0
-    time_s: float = 0.0
     _base: Any = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
@@ -240,15 +237,12 @@ class WeightSynthesizer:
         key = self._key(values)
         hit = _CACHE.get(key)
         if hit is None:
-            t0 = time.perf_counter()
-            self.syntheses += 1
             try:
                 hit = synthesize(
                     "riccati", self.weights(values), self._options, self.model
                 ).controller
             except LctOptError as exc:  # SynthesisError, or ConfigError for ill-posed weights
                 hit = f"{type(exc).__name__}: {exc}"
-            self.time_s += time.perf_counter() - t0
             _CACHE[key] = hit
             while len(_CACHE) > _CACHE_SIZE:
                 _CACHE.popitem(last=False)
